@@ -1,0 +1,1 @@
+//! Placeholder: the shift-invert partial eigensolver lands here.

@@ -1,0 +1,262 @@
+//! The lumped-parameter model: bodies, the DOF map, the diagonal mass and the springs.
+//!
+//! [`build`] turns a validated scenario into a [`Model`]. Each stage kind has its own
+//! file ([`bevel`], [`planetary`]); [`coupling`] joins named DOFs; [`assemble`] stamps
+//! everything into global matrices. Equations of motion (undamped, carrier speed 0 for
+//! the modal problem): M q'' + (Kp + Ke) q = 0 with Ke = sum_m k_m b_m b_m^T.
+
+pub mod assemble;
+pub mod bevel;
+pub mod coupling;
+pub mod dof;
+pub mod kinematics;
+pub mod planetary;
+pub mod spring;
+
+use std::collections::HashMap;
+
+use nalgebra::{Matrix3, Vector3};
+
+pub use dof::{Body, Dof, Role};
+pub use spring::{Deflection, Spring, SpringGroup};
+
+use crate::scenario::{FieldPath, ModelKind, Problem, Scenario};
+
+/// A stage of the transmission, with what the modal analysis needs of its structure.
+#[derive(Debug, Clone)]
+pub struct Stage {
+    pub name: String,
+    pub kind: StageKind,
+    /// Bodies of this stage, in DOF order.
+    pub bodies: Vec<usize>,
+}
+
+#[derive(Debug, Clone)]
+pub enum StageKind {
+    Bevel,
+    Planetary(Planetary),
+}
+
+/// A planetary stage's layout.
+#[derive(Debug, Clone)]
+pub struct Planetary {
+    pub carrier: usize,
+    pub ring: usize,
+    pub sun: usize,
+    /// Planet bodies, planet 1 first.
+    pub planets: Vec<usize>,
+    /// Planet positions psi_n from the carrier x axis (rad).
+    pub planet_angles_rad: Vec<f64>,
+    /// Planets at 2 pi (n - 1) / N (within 1e-9 rad).
+    pub equally_spaced: bool,
+    pub sun_teeth: u32,
+    pub ring_teeth: u32,
+    pub planet_teeth: u32,
+}
+
+/// Which gear pair a mesh spring joins.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshKind {
+    PinionWheel,
+    /// Sun with planet n (1-based).
+    SunPlanet(usize),
+    /// Ring with planet n (1-based).
+    RingPlanet(usize),
+}
+
+/// A gear mesh: a spring whose stiffness will vary in time.
+#[derive(Debug, Clone)]
+pub struct Mesh {
+    pub spring: usize,
+    pub stage: usize,
+    pub kind: MeshKind,
+}
+
+/// The whole model.
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub name: String,
+    pub kind: ModelKind,
+    pub stages: Vec<Stage>,
+    pub bodies: Vec<Body>,
+    pub dofs: Vec<Dof>,
+    pub springs: Vec<Spring>,
+    pub meshes: Vec<Mesh>,
+}
+
+impl Model {
+    pub fn n_dofs(&self) -> usize {
+        self.dofs.len()
+    }
+
+    /// The global index of a DOF by its stable name.
+    pub fn dof_index(&self, name: &str) -> Option<usize> {
+        self.dofs.iter().position(|d| d.name == name)
+    }
+
+    /// Diagonal of the (lumped) mass matrix.
+    pub fn mass_diagonal(&self) -> Vec<f64> {
+        self.dofs.iter().map(|d| d.mass).collect()
+    }
+}
+
+/// Builds the model of a validated scenario; problems name the scenario field at fault.
+pub fn build(scenario: &Scenario) -> Result<Model, Vec<Problem>> {
+    let mut b = Builder::new(scenario);
+    if let Some(bevel) = &scenario.bevel {
+        bevel::build(&mut b, bevel, &FieldPath::root().key("bevel"));
+    }
+    for (i, stage) in scenario.stages.iter().enumerate() {
+        planetary::build(&mut b, stage, &FieldPath::root().key("stage").index(i));
+    }
+    // Springs come in the publication's order: supports and shafts, then couplings,
+    // then meshes (appended by `finish`).
+    for (i, c) in scenario.couplings.iter().enumerate() {
+        coupling::build(&mut b, c, &FieldPath::root().key("coupling").index(i));
+    }
+    b.finish()
+}
+
+/// Accumulates bodies, DOFs and springs while stages are built.
+pub struct Builder<'a> {
+    pub scenario: &'a Scenario,
+    pub stages: Vec<Stage>,
+    pub bodies: Vec<Body>,
+    pub dofs: Vec<Dof>,
+    /// Supports, shafts and couplings.
+    pub springs: Vec<Spring>,
+    /// Mesh springs, placed after all supports; with their mesh description.
+    pub meshes: Vec<(Spring, usize, MeshKind)>,
+    pub problems: Vec<Problem>,
+    names: HashMap<String, usize>,
+}
+
+impl<'a> Builder<'a> {
+    fn new(scenario: &'a Scenario) -> Self {
+        Self {
+            scenario,
+            stages: Vec::new(),
+            bodies: Vec::new(),
+            dofs: Vec::new(),
+            springs: Vec::new(),
+            meshes: Vec::new(),
+            problems: Vec::new(),
+            names: HashMap::new(),
+        }
+    }
+
+    /// Starts a stage; returns its index.
+    pub fn add_stage(&mut self, name: &str, kind: StageKind) -> usize {
+        self.stages.push(Stage {
+            name: name.to_string(),
+            kind,
+            bodies: Vec::new(),
+        });
+        self.stages.len() - 1
+    }
+
+    /// Adds a body without coordinates; see [`Builder::add_dof`].
+    pub fn add_body(
+        &mut self,
+        name: String,
+        stage: usize,
+        role: Role,
+        frame: Matrix3<f64>,
+        origin_m: Vector3<f64>,
+        rho_radius_m: Option<f64>,
+    ) -> usize {
+        self.bodies.push(Body {
+            name,
+            stage,
+            role,
+            frame,
+            origin_m,
+            rho_radius_m,
+            dofs: [None; 6],
+        });
+        let index = self.bodies.len() - 1;
+        self.stages[stage].bodies.push(index);
+        index
+    }
+
+    /// Adds local coordinate `local` of `body` as the next global DOF.
+    pub fn add_dof(
+        &mut self,
+        body: usize,
+        local: usize,
+        short_name: &str,
+        mass: f64,
+        drive_motion: bool,
+        support: FieldPath,
+    ) {
+        let name = format!("{}.{short_name}", self.bodies[body].name);
+        let index = self.dofs.len();
+        self.names.insert(name.clone(), index);
+        self.dofs.push(Dof {
+            name,
+            body,
+            local,
+            mass,
+            drive_motion,
+            support,
+        });
+        self.bodies[body].dofs[local] = Some(index);
+    }
+
+    /// Global DOF index by stable name.
+    pub fn dof_named(&self, name: &str) -> Option<usize> {
+        self.names.get(name).copied()
+    }
+
+    /// Adds a spring if its stiffness is non-zero (a zero stiffness means no spring).
+    pub fn add_spring(
+        &mut self,
+        name: String,
+        group: SpringGroup,
+        parameter: String,
+        stiffness: f64,
+        b: Vec<(usize, f64)>,
+    ) {
+        if stiffness != 0.0 && !b.is_empty() {
+            self.springs.push(Spring {
+                name,
+                group,
+                parameter,
+                stiffness,
+                b,
+            });
+        }
+    }
+
+    /// Adds a mesh spring (kept even if its coefficients vanish, never if k = 0).
+    pub fn add_mesh(&mut self, spring: Spring, stage: usize, kind: MeshKind) {
+        if spring.stiffness != 0.0 {
+            self.meshes.push((spring, stage, kind));
+        }
+    }
+
+    fn finish(self) -> Result<Model, Vec<Problem>> {
+        if !self.problems.is_empty() {
+            return Err(self.problems);
+        }
+        let mut springs = self.springs;
+        let mut meshes = Vec::new();
+        for (spring, stage, kind) in self.meshes {
+            meshes.push(Mesh {
+                spring: springs.len(),
+                stage,
+                kind,
+            });
+            springs.push(spring);
+        }
+        Ok(Model {
+            name: self.scenario.name.clone(),
+            kind: self.scenario.model,
+            stages: self.stages,
+            bodies: self.bodies,
+            dofs: self.dofs,
+            springs,
+            meshes,
+        })
+    }
+}

@@ -1,0 +1,1 @@
+//! Placeholder: energy bar charts land here.

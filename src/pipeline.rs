@@ -1,0 +1,64 @@
+//! From a scenario to its modal result, with every problem located in the scenario file.
+//!
+//! The one place that chains the layers (scenario -> model -> modal) and maps a
+//! model-level problem (a singular model, an unknown DOF in a coupling) back to the
+//! field of the file that causes it.
+
+use crate::modal::{self, ModalError, ModalResult};
+use crate::model::{self, Model};
+use crate::scenario::{self, Loaded, Problem, ScenarioError};
+
+/// A scenario, its model and its modes.
+pub struct Study {
+    pub loaded: Loaded,
+    pub model: Model,
+    pub modal: ModalResult,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    #[error("{0}")]
+    Scenario(#[from] ScenarioError),
+    #[error("modal analysis failed: {0}")]
+    Modal(ModalError),
+}
+
+/// Builds the model of a loaded scenario.
+pub fn build_model(loaded: &Loaded) -> Result<Model, ScenarioError> {
+    model::build(&loaded.scenario).map_err(|problems| loaded.source.invalid(problems))
+}
+
+/// Loads, builds and analyses; a singular model is reported at the support field of
+/// the DOF that moves freely.
+pub fn study(loaded: Loaded, options: &modal::Options) -> Result<Study, StudyError> {
+    let model = build_model(&loaded)?;
+    let modal = match modal::analyze(&model, options) {
+        Ok(m) => m,
+        Err(ModalError::Unsupported { dof, share_percent }) => {
+            let d = &model.dofs[dof];
+            let problem = Problem::new(
+                d.support.clone(),
+                format!(
+                    "expected a stiffness > 0: {} moves freely (a 0 Hz mode puts {share_percent:.1} % of its motion there, \
+                     which is not a free rotation of the drive line), so the model is singular",
+                    d.name
+                ),
+            );
+            return Err(loaded.source.invalid(vec![problem]).into());
+        }
+        Err(e) => return Err(StudyError::Modal(e)),
+    };
+    Ok(Study {
+        loaded,
+        model,
+        modal,
+    })
+}
+
+/// Loads the scenario file, or the embedded reference when `path` is `None`.
+pub fn load(path: Option<&std::path::Path>) -> Result<Loaded, ScenarioError> {
+    match path {
+        Some(p) => scenario::load_file(p),
+        None => scenario::load_reference(),
+    }
+}

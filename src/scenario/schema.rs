@@ -1,0 +1,220 @@
+//! The scenario file's structure: serde types that mirror the TOML one to one.
+//!
+//! No physics here: only names, numbers and their units (in every key). Validation of
+//! the numbers lives in [`super::validate`]; turning them into a model in [`crate::model`].
+//! Every table denies unknown keys, so a misspelt key is an error with its line, not a
+//! silently ignored value.
+
+use serde::{Deserialize, Serialize};
+
+/// A whole scenario: one transmission.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: Option<String>,
+    /// `spatial` (6 DOF per body, Eritenel & Parker 2009) or `planar` (3 DOF per body,
+    /// Lin & Parker 1999).
+    #[serde(default)]
+    pub model: ModelKind,
+    /// Formulation choices the literature leaves open.
+    #[serde(default)]
+    pub options: FormulationOptions,
+    /// At most one spiral bevel input stage.
+    #[serde(default)]
+    pub bevel: Option<BevelStage>,
+    #[serde(default, rename = "stage")]
+    pub stages: Vec<PlanetaryStage>,
+    #[serde(default, rename = "coupling")]
+    pub couplings: Vec<Coupling>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelKind {
+    #[default]
+    Spatial,
+    Planar,
+}
+
+/// Formulation options. Each is a choice published models make differently; the
+/// defaults are those of Eritenel & Parker (2009).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FormulationOptions {
+    /// What the planets' tilting springs (rho_x, rho_y) act against.
+    #[serde(default)]
+    pub planet_tilt_support: PlanetTiltSupport,
+}
+
+/// `carrier`: the tilting spring measures planet tilt relative to the carrier's tilt
+/// (the planet pin is rigid in the carrier; Eritenel & Parker 2009).
+/// `ground`: the spring measures absolute planet tilt, as if its pin were held by the
+/// housing; the reference gearbox's stage 2 reproduces only with this reading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlanetTiltSupport {
+    #[default]
+    Carrier,
+    Ground,
+}
+
+/// Spiral bevel stage: motor -> motor shaft -> pinion -> mesh -> wheel.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BevelStage {
+    pub name: String,
+    pub pinion_teeth: u32,
+    pub wheel_teeth: u32,
+    /// Normal pressure angle of the tooth flank.
+    pub pressure_angle_deg: f64,
+    /// Mean spiral angle.
+    pub spiral_angle_deg: f64,
+    /// `right` or `left` hand of the pinion's spiral.
+    #[serde(default)]
+    pub pinion_hand: Hand,
+    /// Outer transverse module (outer pitch diameter / teeth).
+    pub outer_module_m: f64,
+    pub face_width_m: f64,
+    /// Mean mesh stiffness along the line of action.
+    pub mesh_stiffness_n_per_m: f64,
+    pub motor: Motor,
+    pub motor_shaft: Shaft,
+    pub pinion: BevelGear,
+    pub wheel: BevelGear,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Hand {
+    #[default]
+    Right,
+    Left,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Motor {
+    /// Rotor inertia about its axis.
+    pub inertia_kg_m2: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shaft {
+    pub torsional_stiffness_n_m_per_rad: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BevelGear {
+    pub mass_kg: f64,
+    /// Polar moment of inertia about the gear's own axis.
+    pub inertia_kg_m2: f64,
+    pub bearing: BevelBearing,
+}
+
+/// Bearing of a bevel gear, in the gear's own frame (z along its axis).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BevelBearing {
+    pub lateral_n_per_m: f64,
+    pub axial_n_per_m: f64,
+}
+
+/// A helical (or spur, helix 0) planetary stage with N planets.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanetaryStage {
+    pub name: String,
+    pub planets: u32,
+    /// Planet positions measured from the carrier's x axis; default: equally spaced,
+    /// 360 (n - 1) / N.
+    #[serde(default)]
+    pub planet_angles_deg: Option<Vec<f64>>,
+    /// The member held by the housing (through its own `bearing.rho_z_n_per_m`).
+    pub held: Member,
+    pub sun_teeth: u32,
+    pub ring_teeth: u32,
+    pub planet_teeth: u32,
+    /// Normal pressure angle (equal to the transverse one for spur gears).
+    pub pressure_angle_deg: f64,
+    /// Helix angle at the pitch cylinder; 0 for spur gears.
+    #[serde(default)]
+    pub helix_angle_deg: f64,
+    /// Hand of the sun's helix (the planets have the other hand, the ring the planets').
+    #[serde(default)]
+    pub sun_hand: Hand,
+    /// Normal module; with the tooth counts it gives every radius not given explicitly.
+    #[serde(default)]
+    pub normal_module_m: Option<f64>,
+    pub sun_planet_mesh_stiffness_n_per_m: f64,
+    pub ring_planet_mesh_stiffness_n_per_m: f64,
+    pub sun: Body,
+    pub ring: Body,
+    pub carrier: Body,
+    pub planet: Body,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Member {
+    Sun,
+    Ring,
+    Carrier,
+}
+
+/// A body of a planetary stage. Rotations are measured as rho = R * angle, R the base
+/// radius (sun, ring, planet) or the planet-centre radius (carrier), so inertias enter
+/// as J / R^2 in kg.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Body {
+    pub mass_kg: f64,
+    /// J / R^2 about the body's own axis.
+    pub inertia_over_r2_kg: f64,
+    /// I / R^2 about a diameter (spatial model only).
+    #[serde(default)]
+    pub tilt_inertia_over_r2_kg: Option<f64>,
+    /// Base radius (sun, ring, planet) or planet-centre radius (carrier); default from
+    /// the module and tooth counts.
+    #[serde(default)]
+    pub radius_m: Option<f64>,
+    pub bearing: Bearing,
+}
+
+/// Support stiffness per DOF, in the body's frame, rotations in rho units (N/m).
+/// Central bodies are held against the housing; planets against the carrier (tilt:
+/// see [`PlanetTiltSupport`]). Omitted keys mean no spring.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bearing {
+    #[serde(default)]
+    pub u_n_per_m: f64,
+    #[serde(default)]
+    pub v_n_per_m: f64,
+    #[serde(default)]
+    pub w_n_per_m: f64,
+    #[serde(default)]
+    pub rho_x_n_per_m: f64,
+    #[serde(default)]
+    pub rho_y_n_per_m: f64,
+    #[serde(default)]
+    pub rho_z_n_per_m: f64,
+}
+
+/// A spring between two named DOFs of different stages, e.g.
+/// `dofs = ["bevel.wheel.theta", "stage1.sun.rho_z"]`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Coupling {
+    pub name: String,
+    pub dofs: [String; 2],
+    /// Between two rotations (angles; rho DOFs are converted with their radius).
+    #[serde(default)]
+    pub torsional_stiffness_n_m_per_rad: Option<f64>,
+    /// Between two translations.
+    #[serde(default)]
+    pub axial_stiffness_n_per_m: Option<f64>,
+}

@@ -1,0 +1,379 @@
+//! Checks of a parsed scenario that need no model: signs, ranges, counts, names, and
+//! the assembly condition of planets.
+//!
+//! Each check names the field it rejects and what it expects. Oddities that real
+//! designs have (tooth counts of profile-shifted gears) are warnings, not errors.
+
+use std::collections::HashSet;
+
+use super::error::Problem;
+use super::path::FieldPath;
+use super::schema::{BevelStage, Body, Coupling, Member, ModelKind, PlanetaryStage, Scenario};
+
+/// Problems split by severity.
+#[derive(Debug, Default)]
+pub struct Findings {
+    pub errors: Vec<Problem>,
+    pub warnings: Vec<Problem>,
+}
+
+impl Findings {
+    fn error(&mut self, path: FieldPath, message: impl Into<String>) {
+        self.errors.push(Problem::new(path, message));
+    }
+    fn warn(&mut self, path: FieldPath, message: impl Into<String>) {
+        self.warnings.push(Problem::new(path, message));
+    }
+
+    /// `value` must be finite and > 0.
+    fn positive(&mut self, path: FieldPath, value: f64, what: &str) {
+        if !(value.is_finite() && value > 0.0) {
+            self.error(path, format!("expected {what} > 0, found {value}"));
+        }
+    }
+
+    /// `value` must be finite and >= 0 (0 means no spring).
+    fn stiffness(&mut self, path: FieldPath, value: f64) {
+        if !(value.is_finite() && value >= 0.0) {
+            self.error(
+                path,
+                format!("expected a stiffness >= 0 (0 means no spring), found {value}"),
+            );
+        }
+    }
+
+    /// An angle in degrees within [lo, hi).
+    fn angle(&mut self, path: FieldPath, value: f64, lo: f64, hi: f64) {
+        if !(value.is_finite() && value >= lo && value < hi) {
+            self.error(
+                path,
+                format!("expected an angle in [{lo}, {hi}) degrees, found {value}"),
+            );
+        }
+    }
+}
+
+/// All model-independent checks of `scenario`.
+pub fn validate(scenario: &Scenario) -> Findings {
+    let mut f = Findings::default();
+    let root = FieldPath::root();
+    if scenario.bevel.is_none() && scenario.stages.is_empty() {
+        f.error(
+            root.key("stage"),
+            "expected at least one [[stage]] or a [bevel] stage, found none",
+        );
+    }
+    let mut names = HashSet::new();
+    if let Some(bevel) = &scenario.bevel {
+        check_name(
+            &mut f,
+            root.key("bevel").key("name"),
+            &bevel.name,
+            &mut names,
+        );
+        check_bevel(&mut f, &root.key("bevel"), bevel, scenario.model);
+    }
+    for (i, stage) in scenario.stages.iter().enumerate() {
+        let at = root.key("stage").index(i);
+        check_name(&mut f, at.key("name"), &stage.name, &mut names);
+        check_stage(&mut f, &at, stage, scenario.model);
+    }
+    for (i, coupling) in scenario.couplings.iter().enumerate() {
+        check_coupling(&mut f, &root.key("coupling").index(i), coupling);
+    }
+    f
+}
+
+/// Stage names become DOF name prefixes: they must be unique and dot-free.
+fn check_name(f: &mut Findings, path: FieldPath, name: &str, seen: &mut HashSet<String>) {
+    let ok = !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if !ok {
+        f.error(
+            path.clone(),
+            format!("expected a name of letters, digits, '_' or '-', found {name:?}"),
+        );
+    }
+    if !seen.insert(name.to_string()) {
+        f.error(
+            path,
+            format!("expected a unique stage name, found {name:?} twice"),
+        );
+    }
+}
+
+fn check_bevel(f: &mut Findings, at: &FieldPath, b: &BevelStage, model: ModelKind) {
+    if model == ModelKind::Planar {
+        f.error(
+            at.clone(),
+            "expected no [bevel] stage in a planar model (a bevel mesh is not planar)",
+        );
+    }
+    for (key, teeth) in [
+        ("pinion_teeth", b.pinion_teeth),
+        ("wheel_teeth", b.wheel_teeth),
+    ] {
+        if teeth < 5 {
+            f.error(
+                at.key(key),
+                format!("expected a tooth count >= 5, found {teeth}"),
+            );
+        }
+    }
+    f.angle(
+        at.key("pressure_angle_deg"),
+        b.pressure_angle_deg,
+        1.0,
+        45.0,
+    );
+    f.angle(at.key("spiral_angle_deg"), b.spiral_angle_deg, 0.0, 60.0);
+    f.positive(at.key("outer_module_m"), b.outer_module_m, "a module in m");
+    f.positive(at.key("face_width_m"), b.face_width_m, "a face width in m");
+    if b.outer_module_m > 0.0 && b.face_width_m > 0.0 && b.pinion_teeth > 0 && b.wheel_teeth > 0 {
+        let z1 = f64::from(b.pinion_teeth);
+        let z2 = f64::from(b.wheel_teeth);
+        let cone_distance = 0.5 * b.outer_module_m * (z1 * z1 + z2 * z2).sqrt();
+        if b.face_width_m >= 0.5 * cone_distance {
+            f.error(
+                at.key("face_width_m"),
+                format!(
+                    "expected a face width below half the outer cone distance ({:.4} m), found {}",
+                    0.5 * cone_distance,
+                    b.face_width_m
+                ),
+            );
+        }
+    }
+    f.stiffness(at.key("mesh_stiffness_n_per_m"), b.mesh_stiffness_n_per_m);
+    f.positive(
+        at.key("motor").key("inertia_kg_m2"),
+        b.motor.inertia_kg_m2,
+        "an inertia in kg m^2",
+    );
+    f.stiffness(
+        at.key("motor_shaft").key("torsional_stiffness_n_m_per_rad"),
+        b.motor_shaft.torsional_stiffness_n_m_per_rad,
+    );
+    for (key, gear) in [("pinion", &b.pinion), ("wheel", &b.wheel)] {
+        let g = at.key(key);
+        f.positive(g.key("mass_kg"), gear.mass_kg, "a mass in kg");
+        f.positive(
+            g.key("inertia_kg_m2"),
+            gear.inertia_kg_m2,
+            "an inertia in kg m^2",
+        );
+        f.stiffness(
+            g.key("bearing").key("lateral_n_per_m"),
+            gear.bearing.lateral_n_per_m,
+        );
+        f.stiffness(
+            g.key("bearing").key("axial_n_per_m"),
+            gear.bearing.axial_n_per_m,
+        );
+    }
+}
+
+fn check_stage(f: &mut Findings, at: &FieldPath, s: &PlanetaryStage, model: ModelKind) {
+    for (key, teeth) in [
+        ("sun_teeth", s.sun_teeth),
+        ("ring_teeth", s.ring_teeth),
+        ("planet_teeth", s.planet_teeth),
+    ] {
+        if teeth < 5 {
+            f.error(
+                at.key(key),
+                format!("expected a tooth count >= 5, found {teeth}"),
+            );
+        }
+    }
+    if s.ring_teeth <= s.sun_teeth {
+        f.error(
+            at.key("ring_teeth"),
+            format!(
+                "expected more ring teeth than sun teeth ({}), found {}",
+                s.sun_teeth, s.ring_teeth
+            ),
+        );
+    } else if s.ring_teeth != s.sun_teeth + 2 * s.planet_teeth {
+        f.warn(
+            at.key("ring_teeth"),
+            format!(
+                "Zr = {} differs from Zs + 2 Zp = {} + 2 x {} = {}: profile-shifted gears (or a misprint); \
+                 the model does not use this relation",
+                s.ring_teeth,
+                s.sun_teeth,
+                s.planet_teeth,
+                s.sun_teeth + 2 * s.planet_teeth
+            ),
+        );
+    }
+    f.angle(
+        at.key("pressure_angle_deg"),
+        s.pressure_angle_deg,
+        1.0,
+        45.0,
+    );
+    f.angle(at.key("helix_angle_deg"), s.helix_angle_deg, 0.0, 45.0);
+    if model == ModelKind::Planar && s.helix_angle_deg != 0.0 {
+        f.error(
+            at.key("helix_angle_deg"),
+            format!(
+                "expected 0 (spur gears) in a planar model, found {}",
+                s.helix_angle_deg
+            ),
+        );
+    }
+    if let Some(m) = s.normal_module_m {
+        f.positive(at.key("normal_module_m"), m, "a module in m");
+    }
+    f.stiffness(
+        at.key("sun_planet_mesh_stiffness_n_per_m"),
+        s.sun_planet_mesh_stiffness_n_per_m,
+    );
+    f.stiffness(
+        at.key("ring_planet_mesh_stiffness_n_per_m"),
+        s.ring_planet_mesh_stiffness_n_per_m,
+    );
+    check_planets(f, at, s);
+    for (key, body) in [
+        ("sun", &s.sun),
+        ("ring", &s.ring),
+        ("carrier", &s.carrier),
+        ("planet", &s.planet),
+    ] {
+        check_body(f, &at.key(key), body, model);
+    }
+    let (held_key, held) = match s.held {
+        Member::Sun => ("sun", &s.sun),
+        Member::Ring => ("ring", &s.ring),
+        Member::Carrier => ("carrier", &s.carrier),
+    };
+    if held.bearing.rho_z_n_per_m == 0.0 {
+        f.error(
+            at.key(held_key).key("bearing").key("rho_z_n_per_m"),
+            format!("expected a torsional support stiffness > 0 for the held member ({held_key}), found 0"),
+        );
+    }
+}
+
+/// Planet count and positions, and whether the planets can be assembled there: a planet
+/// at angle psi fits iff (Zs + Zr) psi / 360 deg is an integer (e.g. Parker & Lin 2004).
+fn check_planets(f: &mut Findings, at: &FieldPath, s: &PlanetaryStage) {
+    if s.planets == 0 {
+        f.error(at.key("planets"), "expected at least 1 planet, found 0");
+        return;
+    }
+    let teeth_sum = s.sun_teeth + s.ring_teeth;
+    match &s.planet_angles_deg {
+        None => {
+            if teeth_sum % s.planets != 0 {
+                f.error(
+                    at.key("planets"),
+                    format!(
+                        "{n} planets cannot be assembled equally spaced: (Zs + Zr) / N = ({} + {}) / {n} = {:.3} \
+                         is not an integer; expected a planet count dividing {teeth_sum}, or planet_angles_deg",
+                        s.sun_teeth,
+                        s.ring_teeth,
+                        f64::from(teeth_sum) / f64::from(s.planets),
+                        n = s.planets
+                    ),
+                );
+            }
+        }
+        Some(angles) => {
+            let path = at.key("planet_angles_deg");
+            if angles.len() != s.planets as usize {
+                f.error(
+                    path.clone(),
+                    format!(
+                        "expected {} angles (one per planet), found {}",
+                        s.planets,
+                        angles.len()
+                    ),
+                );
+            }
+            for (i, &psi) in angles.iter().enumerate() {
+                let teeth_turns = f64::from(teeth_sum) * psi / 360.0;
+                if !psi.is_finite() || (teeth_turns - teeth_turns.round()).abs() > 1e-6 {
+                    f.error(
+                        path.index(i),
+                        format!(
+                            "a planet cannot be assembled at {psi} deg: (Zs + Zr) x angle / 360 = {teeth_turns:.4} \
+                             is not an integer; expected a multiple of {:.4} deg",
+                            360.0 / f64::from(teeth_sum)
+                        ),
+                    );
+                }
+            }
+            for i in 0..angles.len() {
+                for j in 0..i {
+                    let d = (angles[i] - angles[j]).rem_euclid(360.0);
+                    if d.min(360.0 - d) < 1e-9 {
+                        f.error(
+                            path.index(i),
+                            format!(
+                                "expected distinct planet positions, found {} twice",
+                                angles[i]
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn check_body(f: &mut Findings, at: &FieldPath, b: &Body, model: ModelKind) {
+    f.positive(at.key("mass_kg"), b.mass_kg, "a mass in kg");
+    f.positive(
+        at.key("inertia_over_r2_kg"),
+        b.inertia_over_r2_kg,
+        "an inertia J/R^2 in kg",
+    );
+    match (model, b.tilt_inertia_over_r2_kg) {
+        (ModelKind::Spatial, None) => f.error(
+            at.key("tilt_inertia_over_r2_kg"),
+            "expected a tilting inertia I/R^2 > 0 kg (spatial model), found none",
+        ),
+        (_, Some(i)) => f.positive(
+            at.key("tilt_inertia_over_r2_kg"),
+            i,
+            "a tilting inertia I/R^2 in kg",
+        ),
+        (ModelKind::Planar, None) => {}
+    }
+    if let Some(r) = b.radius_m {
+        f.positive(at.key("radius_m"), r, "a radius in m");
+    }
+    let bearing = at.key("bearing");
+    let k = &b.bearing;
+    for (key, value) in [
+        ("u_n_per_m", k.u_n_per_m),
+        ("v_n_per_m", k.v_n_per_m),
+        ("w_n_per_m", k.w_n_per_m),
+        ("rho_x_n_per_m", k.rho_x_n_per_m),
+        ("rho_y_n_per_m", k.rho_y_n_per_m),
+        ("rho_z_n_per_m", k.rho_z_n_per_m),
+    ] {
+        f.stiffness(bearing.key(key), value);
+    }
+}
+
+fn check_coupling(f: &mut Findings, at: &FieldPath, c: &Coupling) {
+    match (c.torsional_stiffness_n_m_per_rad, c.axial_stiffness_n_per_m) {
+        (Some(k), None) => f.stiffness(at.key("torsional_stiffness_n_m_per_rad"), k),
+        (None, Some(k)) => f.stiffness(at.key("axial_stiffness_n_per_m"), k),
+        _ => f.error(
+            at.clone(),
+            "expected exactly one of torsional_stiffness_n_m_per_rad or axial_stiffness_n_per_m",
+        ),
+    }
+    if c.dofs[0] == c.dofs[1] {
+        f.error(
+            at.key("dofs"),
+            format!("expected two different DOFs, found {:?} twice", c.dofs[0]),
+        );
+    }
+}
