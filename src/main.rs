@@ -1,1 +1,176 @@
-fn main() {}
+//! The `geardyn` command line: a thin shell over the library. Parses arguments, calls
+//! the pipeline, prints, and maps errors to exit codes (2: bad scenario, 1: other).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+
+use geardyn::modal;
+use geardyn::output::{figures, json, report};
+use geardyn::pipeline::{self, StudyError};
+use geardyn::scenario::error::format_warning;
+
+#[derive(Parser)]
+#[command(
+    name = "geardyn",
+    version,
+    about = "Gear-transmission dynamics: lumped-parameter models of bevel and helical planetary stages",
+    long_about = "Gear-transmission dynamics: lumped-parameter models of spiral bevel and helical planetary \
+stages, described in a TOML scenario file (SI units, the unit in every key).\n\n\
+Without a command, runs `modes` on the embedded reference scenario (the bucket wheel excavator gearbox, 81 DOF).\n\n\
+Examples:\n  geardyn modes                                  # reference gearbox, classified modes\n  \
+geardyn modes scenarios/lin_parker_1999_n4.toml\n  geardyn modes --json logs/modes.json --plots logs/plots --plot-modes 2-13\n  \
+geardyn modes --sensitivity --top 3"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Natural modes of the mean-stiffness model: classified, with energies and sensitivities.
+    Modes(ModesArgs),
+}
+
+#[derive(Args, Default)]
+struct ModesArgs {
+    /// Scenario file (TOML). Default: the embedded reference, scenarios/bucket_wheel_excavator.toml.
+    scenario: Option<PathBuf>,
+    /// Write the full result (DOFs, springs, every mode's energies, sensitivities) as JSON.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Write PNG bar charts of modal kinetic and strain energy into this directory.
+    #[arg(long, value_name = "DIR")]
+    plots: Option<PathBuf>,
+    /// Modes to plot, as FIRST-LAST (1-based, inclusive).
+    #[arg(long, value_name = "FIRST-LAST", default_value = "1-12", value_parser = parse_range)]
+    plot_modes: (usize, usize),
+    /// Modes per figure.
+    #[arg(long, default_value_t = 6)]
+    modes_per_figure: usize,
+    /// Also list, per mode, the stiffness parameters its frequency depends on most.
+    #[arg(long)]
+    sensitivity: bool,
+    /// How many parameters to list per mode with --sensitivity.
+    #[arg(long, default_value_t = 3)]
+    top: usize,
+    /// Kinetic-energy share above which a rotational-axial-family mode belongs to one stage
+    /// (else it is `coupled`).
+    #[arg(long, default_value_t = 0.9)]
+    stage_share: f64,
+    /// Relative frequency difference below which modes of one family count as one multiple frequency.
+    #[arg(long, default_value_t = 1e-6)]
+    multiplicity_tolerance: f64,
+}
+
+fn parse_range(text: &str) -> Result<(usize, usize), String> {
+    let (a, b) = text
+        .split_once('-')
+        .ok_or("expected FIRST-LAST, e.g. 2-13")?;
+    let a: usize = a
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a mode number, found {a:?}"))?;
+    let b: usize = b
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a mode number, found {b:?}"))?;
+    if a == 0 || b < a {
+        return Err(format!("expected 1 <= FIRST <= LAST, found {a}-{b}"));
+    }
+    Ok((a, b))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Modes(args)) => run_modes(args),
+        None => run_modes(ModesArgs {
+            plot_modes: (1, 12),
+            modes_per_figure: 6,
+            top: 3,
+            stage_share: 0.9,
+            multiplicity_tolerance: 1e-6,
+            ..Default::default()
+        }),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(CliError::Scenario(text)) => {
+            eprintln!("error: {text}");
+            ExitCode::from(2)
+        }
+        Err(CliError::Other(text)) => {
+            eprintln!("error: {text}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+enum CliError {
+    Scenario(String),
+    Other(String),
+}
+
+impl From<StudyError> for CliError {
+    fn from(e: StudyError) -> Self {
+        match e {
+            StudyError::Scenario(s) => CliError::Scenario(s.to_string()),
+            other => CliError::Other(other.to_string()),
+        }
+    }
+}
+
+fn run_modes(args: ModesArgs) -> Result<(), CliError> {
+    if !(args.stage_share > 0.5 && args.stage_share <= 1.0) {
+        return Err(CliError::Other(format!(
+            "--stage-share: expected a share in (0.5, 1], found {}",
+            args.stage_share
+        )));
+    }
+    let loaded =
+        pipeline::load(args.scenario.as_deref()).map_err(|e| CliError::Scenario(e.to_string()))?;
+    for w in &loaded.warnings {
+        eprintln!("{}", format_warning(&loaded.source.file, w));
+    }
+    let options = modal::Options {
+        multiplicity_tolerance: args.multiplicity_tolerance,
+        stage_share: args.stage_share,
+        ..Default::default()
+    };
+    let study = pipeline::study(loaded, &options)?;
+    let (model, modal) = (&study.model, &study.modal);
+    println!(
+        "{}: {} DOF, {} springs ({} meshes), {} modes",
+        model.name,
+        model.n_dofs(),
+        model.springs.len(),
+        model.meshes.len(),
+        modal.modes.len()
+    );
+    println!("\nNatural frequencies by class (cf. the reference's Table 3)\n");
+    print!("{}", report::render_class_table(model, modal));
+    println!("\nDominant motion and strain per mode\n");
+    print!("{}", report::render_dominant_table(model, modal));
+    if args.sensitivity {
+        println!("\nSensitivity of each frequency to the stiffness parameters\n");
+        print!("{}", report::render_sensitivity(model, modal, args.top));
+    }
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&json::modal_json(model, modal))
+            .map_err(|e| CliError::Other(e.to_string()))?;
+        std::fs::write(path, text)
+            .map_err(|e| CliError::Other(format!("cannot write {}: {e}", path.display())))?;
+        println!("\nwrote {}", path.display());
+    }
+    if let Some(dir) = &args.plots {
+        let (first, last) = args.plot_modes;
+        let files =
+            figures::write_mode_figures(dir, model, modal, first, last, args.modes_per_figure)
+                .map_err(|e| CliError::Other(e.to_string()))?;
+        println!("\nwrote {} plots into {}", files.len(), dir.display());
+    }
+    Ok(())
+}

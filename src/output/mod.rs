@@ -1,1 +1,8 @@
-//! placeholder
+//! What the user reads: text tables, the JSON result, PNG plots, and the publication's
+//! energy layout. Pure functions of the model and the modal result.
+
+pub mod figures;
+pub mod json;
+pub mod layout;
+pub mod plots;
+pub mod report;

@@ -1,0 +1,176 @@
+//! Text tables of the modal result: the classified frequencies grouped like the
+//! reference publication's Table 3, each mode's dominant motion and strain, and the
+//! sensitivities.
+
+use std::fmt::Write;
+
+use crate::modal::{ModalResult, Mode, ModeClass, sensitivity};
+use crate::model::Model;
+
+/// Name of a mode's stage, or "-".
+pub fn stage_name(model: &Model, mode: &Mode) -> String {
+    mode.stage
+        .map_or_else(|| "-".to_string(), |s| model.stages[s].name.clone())
+}
+
+/// Rows of (class, stage, multiplicity) with their distinct frequencies and mode numbers.
+pub struct ClassRow {
+    pub class: ModeClass,
+    pub stage: String,
+    pub multiplicity: usize,
+    /// (frequency in Hz, mode numbers sharing it).
+    pub frequencies: Vec<(f64, Vec<usize>)>,
+}
+
+/// Groups modes by class, stage and multiplicity, in order of first appearance of the
+/// class order rigid, bevel, then stage by stage R-A, T-T, planet, then coupled.
+pub fn class_rows(model: &Model, modal: &ModalResult) -> Vec<ClassRow> {
+    let order = |m: &Mode| {
+        let class_rank = match m.class {
+            ModeClass::Rigid => 0,
+            ModeClass::Bevel => 1,
+            ModeClass::RotationalAxial => 2,
+            ModeClass::TranslationalTilting => 3,
+            ModeClass::Planet => 4,
+            ModeClass::Coupled => 5,
+        };
+        (
+            m.stage.map_or(0, |s| s + 1) * (class_rank != 5) as usize,
+            class_rank,
+            m.multiplicity,
+        )
+    };
+    let mut modes: Vec<&Mode> = modal.modes.iter().collect();
+    modes.sort_by_key(|m| (order(m), m.index));
+    let mut rows: Vec<ClassRow> = Vec::new();
+    for m in modes {
+        let stage = stage_name(model, m);
+        let same = |r: &ClassRow| {
+            r.class == m.class && r.stage == stage && r.multiplicity == m.multiplicity
+        };
+        if !rows.last().is_some_and(same) {
+            rows.push(ClassRow {
+                class: m.class,
+                stage: stage.clone(),
+                multiplicity: m.multiplicity,
+                frequencies: Vec::new(),
+            });
+        }
+        let row = rows.last_mut().expect("just pushed");
+        match row.frequencies.last_mut() {
+            Some((f, numbers))
+                if numbers.len() < m.multiplicity
+                    && (*f - m.frequency_hz).abs() <= 1e-6 * f.max(m.frequency_hz) =>
+            {
+                numbers.push(m.index)
+            }
+            _ => row.frequencies.push((m.frequency_hz, vec![m.index])),
+        }
+    }
+    rows
+}
+
+/// A frequency with a sensible number of digits.
+pub fn hz(f: f64) -> String {
+    if f == 0.0 {
+        "0".into()
+    } else if f < 100.0 {
+        format!("{f:.2}")
+    } else {
+        format!("{f:.1}")
+    }
+}
+
+/// The Table 3 layout: one line per class row.
+pub fn render_class_table(model: &Model, modal: &ModalResult) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{:<22} {:<10} {:>4}  frequencies [Hz] (mode numbers)",
+        "class", "stage", "mult"
+    );
+    for row in class_rows(model, modal) {
+        let list: Vec<String> = row
+            .frequencies
+            .iter()
+            .map(|(f, n)| {
+                format!(
+                    "{} ({})",
+                    hz(*f),
+                    n.iter()
+                        .map(|i| i.to_string())
+                        .collect::<Vec<_>>()
+                        .join(",")
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            out,
+            "{:<22} {:<10} {:>4}  {}",
+            row.class.as_str(),
+            row.stage,
+            row.multiplicity,
+            list.join(", ")
+        );
+    }
+    out
+}
+
+/// One line per mode: frequency, class, dominant motion and dominant strain.
+pub fn render_dominant_table(model: &Model, modal: &ModalResult) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{:>4} {:>9} {:<22} {:<8} {:<32} {:<34}",
+        "mode",
+        "f [Hz]",
+        "class",
+        "stage",
+        "dominant motion (kinetic share)",
+        "dominant strain (strain share)"
+    );
+    for m in &modal.modes {
+        let dof = m.dominant_dof();
+        let motion = format!("{} ({:.0} %)", model.dofs[dof].name, 100.0 * m.kinetic[dof]);
+        let strain = m.dominant_spring().map_or_else(
+            || "- (rigid)".into(),
+            |s| format!("{} ({:.0} %)", model.springs[s].name, 100.0 * m.strain[s]),
+        );
+        let _ = writeln!(
+            out,
+            "{:>4} {:>9} {:<22} {:<8} {:<32} {:<34}",
+            m.index,
+            hz(m.frequency_hz),
+            m.class.as_str(),
+            stage_name(model, m),
+            motion,
+            strain
+        );
+    }
+    out
+}
+
+/// Per mode, the `top` parameters its frequency depends on most.
+pub fn render_sensitivity(model: &Model, modal: &ModalResult, top: usize) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{:>4} {:>9}  parameters ((p/f) df/dp; df/dp in Hz per unit of p)",
+        "mode", "f [Hz]"
+    );
+    for m in &modal.modes {
+        let list: Vec<String> = sensitivity::of_mode(model, m)
+            .into_iter()
+            .take(top)
+            .filter(|s| s.normalized > 0.0)
+            .map(|s| format!("{} {:.3} ({:.3e})", s.parameter, s.normalized, s.df_dp))
+            .collect();
+        let text = if list.is_empty() {
+            "- (rigid-body mode)".to_string()
+        } else {
+            list.join("; ")
+        };
+        let _ = writeln!(out, "{:>4} {:>9}  {text}", m.index, hz(m.frequency_hz));
+    }
+    out
+}
