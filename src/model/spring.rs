@@ -39,7 +39,7 @@ impl Spring {
     pub fn stamp(&self, mut add: impl FnMut(usize, usize, f64)) {
         for &(i, ci) in &self.b {
             for &(j, cj) in &self.b {
-                add(i, j, self.stiffness * ci * cj);
+                add(i, j, self.stiffness * (ci * cj));
             }
         }
     }

@@ -1,0 +1,133 @@
+//! Shared test fixtures: scenarios with known structure, and the checks every modal
+//! result must pass.
+#![allow(dead_code)]
+
+use std::path::Path;
+
+use faer::Mat;
+use geardyn::modal::{self, ModalResult, ModeClass};
+use geardyn::model::{Model, assemble};
+use geardyn::pipeline::{self, Study};
+use geardyn::scenario;
+
+pub fn study_file(path: &str) -> Study {
+    let loaded = scenario::load_file(Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
+    pipeline::study(loaded, &modal::Options::default()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+pub fn study_text(label: &str, text: &str) -> Study {
+    let loaded =
+        scenario::load_str(Path::new(label), text.to_string()).unwrap_or_else(|e| panic!("{e}"));
+    pipeline::study(loaded, &modal::Options::default()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A spatial helical planetary stage (the reference's stage 2 data), ring held, with
+/// `planets` planets at `angles_deg` (None: equally spaced). Carrier torsion grounded
+/// through `carrier_torsion` (0 leaves the drive rotation free).
+pub fn helical_stage(planets: usize, angles_deg: Option<&[f64]>, carrier_torsion: f64) -> String {
+    let angles = angles_deg.map_or(String::new(), |a| {
+        format!(
+            "planet_angles_deg = [{}]\n",
+            a.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    });
+    format!(
+        r#"
+name = "helical stage N = {planets}"
+model = "spatial"
+[[stage]]
+name = "s"
+planets = {planets}
+{angles}held = "ring"
+sun_teeth = 30
+ring_teeth = 90
+planet_teeth = 30
+pressure_angle_deg = 20.0
+helix_angle_deg = 20.0
+normal_module_m = 0.016
+sun_planet_mesh_stiffness_n_per_m = 2.2e8
+ring_planet_mesh_stiffness_n_per_m = 2.3e8
+[stage.sun]
+mass_kg = 446.0
+inertia_over_r2_kg = 281.0
+tilt_inertia_over_r2_kg = 140.0
+[stage.sun.bearing]
+u_n_per_m = 1e8
+v_n_per_m = 1e8
+w_n_per_m = 1e9
+rho_x_n_per_m = 1e9
+rho_y_n_per_m = 1e9
+[stage.ring]
+mass_kg = 1960.0
+inertia_over_r2_kg = 387.0
+tilt_inertia_over_r2_kg = 193.0
+[stage.ring.bearing]
+u_n_per_m = 1e10
+v_n_per_m = 1e10
+w_n_per_m = 1e10
+rho_x_n_per_m = 1e10
+rho_y_n_per_m = 1e10
+rho_z_n_per_m = 1e10
+[stage.carrier]
+mass_kg = 1300.0
+inertia_over_r2_kg = 618.0
+tilt_inertia_over_r2_kg = 310.0
+[stage.carrier.bearing]
+u_n_per_m = 1e8
+v_n_per_m = 1e8
+w_n_per_m = 1e9
+rho_x_n_per_m = 1e9
+rho_y_n_per_m = 1e9
+rho_z_n_per_m = {carrier_torsion}
+[stage.planet]
+mass_kg = 600.0
+inertia_over_r2_kg = 294.0
+tilt_inertia_over_r2_kg = 147.0
+[stage.planet.bearing]
+u_n_per_m = 1e8
+v_n_per_m = 1e8
+w_n_per_m = 1e9
+rho_x_n_per_m = 1e9
+rho_y_n_per_m = 1e9
+"#
+    )
+}
+
+/// Distinct frequencies of one class with their multiplicities (one entry per group).
+pub fn distinct(modal: &ModalResult, class: ModeClass) -> Vec<(f64, usize)> {
+    let mut out: Vec<(f64, usize)> = Vec::new();
+    for m in modal.modes.iter().filter(|m| m.class == class) {
+        match out.last_mut() {
+            Some((f, _)) if (m.frequency_hz - *f).abs() <= 1e-6 * f.max(1.0) => {}
+            _ => out.push((m.frequency_hz, m.multiplicity)),
+        }
+    }
+    out
+}
+
+/// Eigenvalues of the unsplit problem, straight from the dense solver.
+pub fn unsplit_eigenvalues(model: &Model) -> Vec<f64> {
+    let k = assemble::stiffness(model);
+    let m = assemble::mass(model);
+    modal::solve::solve(k.as_ref(), m.as_ref())
+        .expect("solve")
+        .eigenvalues
+}
+
+pub fn frobenius(a: &Mat<f64>) -> f64 {
+    let mut s = 0.0;
+    for j in 0..a.ncols() {
+        for i in 0..a.nrows() {
+            s += a[(i, j)] * a[(i, j)];
+        }
+    }
+    s.sqrt()
+}
+
+/// Relative difference.
+pub fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(f64::MIN_POSITIVE)
+}

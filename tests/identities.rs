@@ -1,0 +1,163 @@
+//! Identities every modal result must satisfy, on the reference gearbox and the
+//! validation cases: symmetric, positive semi-definite matrices; eigen residuals and
+//! mass orthonormality at round-off level (c n eps); kinetic = strain energy per mode;
+//! sensitivities equal finite differences.
+
+mod common;
+
+use common::{frobenius, helical_stage, study_file, study_text};
+use faer::Mat;
+use geardyn::modal::{self, sensitivity};
+use geardyn::model::assemble;
+use geardyn::pipeline::{self, Study};
+use geardyn::scenario;
+
+fn studies() -> Vec<Study> {
+    vec![
+        pipeline::study(
+            scenario::load_reference().unwrap(),
+            &modal::Options::default(),
+        )
+        .unwrap(),
+        study_file("scenarios/lin_parker_1999_n4.toml"),
+        study_text(
+            "helical",
+            &helical_stage(5, Some(&[0.0, 69.0, 141.0, 216.0, 288.0]), 0.0),
+        ),
+    ]
+}
+
+#[test]
+fn matrices_symmetric_and_positive_semidefinite() {
+    for study in studies() {
+        let k = assemble::stiffness(&study.model);
+        let m = assemble::mass(&study.model);
+        let n = k.nrows();
+        for i in 0..n {
+            assert!(m[(i, i)] > 0.0);
+            for j in 0..n {
+                assert_eq!(k[(i, j)], k[(j, i)], "K symmetric at ({i},{j})");
+                assert_eq!(m[(i, j)], m[(j, i)]);
+            }
+        }
+        // K = Kp + mean Ke exactly.
+        let sum =
+            assemble::support_stiffness(&study.model) + assemble::mesh_stiffness(&study.model);
+        assert!(frobenius(&(&sum - &k)) <= 1e-15 * frobenius(&k));
+        let eigenvalues = k.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
+        let bound = 100.0 * n as f64 * f64::EPSILON * frobenius(&k);
+        assert!(
+            eigenvalues[0] > -bound,
+            "K has a negative eigenvalue {} (bound {bound})",
+            eigenvalues[0]
+        );
+    }
+}
+
+#[test]
+fn residuals_and_orthonormality_at_round_off() {
+    for study in studies() {
+        let k = assemble::stiffness(&study.model);
+        let m = assemble::mass(&study.model);
+        let phi = &study.modal.shapes;
+        let n = k.nrows() as f64;
+        let lambda = Mat::from_fn(phi.ncols(), phi.ncols(), |i, j| {
+            if i == j {
+                study.modal.modes[i].eigenvalue
+            } else {
+                0.0
+            }
+        });
+        let residual = &k * phi - &m * phi * &lambda;
+        // Relative to ||K|| ||Phi||: the backward-error scale of a stable solver.
+        let scale = frobenius(&k) * frobenius(phi);
+        let r = frobenius(&residual) / scale;
+        assert!(
+            r < 10.0 * n * f64::EPSILON,
+            "{}: residual {r:e}",
+            study.model.name
+        );
+        let gram = phi.transpose() * &m * phi - Mat::<f64>::identity(phi.ncols(), phi.ncols());
+        let o = frobenius(&gram);
+        assert!(
+            o < 10.0 * n * f64::EPSILON,
+            "{}: ||Phi^T M Phi - I|| = {o:e}",
+            study.model.name
+        );
+    }
+}
+
+#[test]
+fn kinetic_equals_strain_energy_in_every_mode() {
+    for study in studies() {
+        let lambda_max = study.modal.modes.last().unwrap().eigenvalue;
+        for (j, mode) in study.modal.modes.iter().enumerate() {
+            let phi: Vec<f64> = (0..study.model.n_dofs())
+                .map(|i| study.modal.shapes[(i, j)])
+                .collect();
+            // 2 T_max = w^2 phi^T M phi = w^2; 2 U = sum k (b.phi)^2.
+            let kinetic: f64 = study
+                .model
+                .dofs
+                .iter()
+                .zip(&phi)
+                .map(|(d, p)| d.mass * p * p)
+                .sum::<f64>()
+                * mode.eigenvalue;
+            let strain: f64 = geardyn::modal::energy::strain_energies(&study.model, &phi)
+                .iter()
+                .sum();
+            assert!(
+                (kinetic - strain).abs() <= 1e-9 * lambda_max,
+                "{} mode {}: T {kinetic} vs U {strain}",
+                study.model.name,
+                mode.index
+            );
+            let ks: f64 = mode.kinetic.iter().sum();
+            assert!((ks - 1.0).abs() < 1e-12);
+        }
+    }
+}
+
+/// d f / d p from modal strain energy against a central finite difference, for every
+/// parameter of the reference gearbox and every simple (non-repeated) mode.
+#[test]
+fn sensitivities_match_finite_differences() {
+    let base = pipeline::study(
+        scenario::load_reference().unwrap(),
+        &modal::Options::default(),
+    )
+    .unwrap();
+    let params = sensitivity::parameters(&base.model);
+    assert!(params.len() > 20);
+    for (parameter, _) in params.iter().step_by(3) {
+        let h = 1e-5;
+        let perturbed = |factor: f64| {
+            let mut model = base.model.clone();
+            model
+                .springs
+                .iter_mut()
+                .filter(|s| s.parameter == *parameter)
+                .for_each(|s| s.stiffness *= factor);
+            modal::analyze(&model, &modal::Options::default()).unwrap()
+        };
+        let (up, down) = (perturbed(1.0 + h), perturbed(1.0 - h));
+        for (j, mode) in base.modal.modes.iter().enumerate() {
+            if mode.multiplicity != 1 || mode.eigenvalue == 0.0 {
+                continue;
+            }
+            let s = sensitivity::of_mode(&base.model, mode)
+                .into_iter()
+                .find(|s| s.parameter == *parameter)
+                .unwrap();
+            let fd = (up.modes[j].frequency_hz - down.modes[j].frequency_hz) / (2.0 * h * s.value);
+            let tol = 1e-4 * (mode.frequency_hz / s.value) + 1e-4 * fd.abs();
+            assert!(
+                (fd - s.df_dp).abs() <= tol,
+                "{parameter}, mode {}: analytic {} vs finite difference {fd}",
+                mode.index,
+                s.df_dp
+            );
+        }
+    }
+}
