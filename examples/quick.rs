@@ -1,15 +1,11 @@
 fn main() {
     let path = std::env::args().nth(1);
-    let loaded =
-        geardyn::pipeline::load(path.as_deref().map(std::path::Path::new)).unwrap_or_else(|e| {
-            eprintln!("{e}");
-            std::process::exit(1)
-        });
+    let loaded = geardyn::pipeline::load(path.as_deref().map(std::path::Path::new)).unwrap_or_else(|e| {
+        eprintln!("{e}");
+        std::process::exit(1)
+    });
     for w in &loaded.warnings {
-        eprintln!(
-            "{}",
-            geardyn::scenario::error::format_warning(&loaded.source.file, w)
-        );
+        eprintln!("{}", geardyn::scenario::error::format_warning(&loaded.source.file, w));
     }
     let s = geardyn::pipeline::study(loaded, &Default::default()).unwrap_or_else(|e| {
         eprintln!("{e}");

@@ -66,9 +66,7 @@ struct ModesArgs {
 }
 
 fn parse_range(text: &str) -> Result<(usize, usize), String> {
-    let (a, b) = text
-        .split_once('-')
-        .ok_or("expected FIRST-LAST, e.g. 2-13")?;
+    let (a, b) = text.split_once('-').ok_or("expected FIRST-LAST, e.g. 2-13")?;
     let a: usize = a
         .trim()
         .parse()
@@ -130,8 +128,7 @@ fn run_modes(args: ModesArgs) -> Result<(), CliError> {
             args.stage_share
         )));
     }
-    let loaded =
-        pipeline::load(args.scenario.as_deref()).map_err(|e| CliError::Scenario(e.to_string()))?;
+    let loaded = pipeline::load(args.scenario.as_deref()).map_err(|e| CliError::Scenario(e.to_string()))?;
     for w in &loaded.warnings {
         eprintln!("{}", format_warning(&loaded.source.file, w));
     }
@@ -161,15 +158,13 @@ fn run_modes(args: ModesArgs) -> Result<(), CliError> {
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&json::modal_json(model, modal))
             .map_err(|e| CliError::Other(e.to_string()))?;
-        std::fs::write(path, text)
-            .map_err(|e| CliError::Other(format!("cannot write {}: {e}", path.display())))?;
+        std::fs::write(path, text).map_err(|e| CliError::Other(format!("cannot write {}: {e}", path.display())))?;
         println!("\nwrote {}", path.display());
     }
     if let Some(dir) = &args.plots {
         let (first, last) = args.plot_modes;
-        let files =
-            figures::write_mode_figures(dir, model, modal, first, last, args.modes_per_figure)
-                .map_err(|e| CliError::Other(e.to_string()))?;
+        let files = figures::write_mode_figures(dir, model, modal, first, last, args.modes_per_figure)
+            .map_err(|e| CliError::Other(e.to_string()))?;
         println!("\nwrote {} plots into {}", files.len(), dir.display());
     }
     Ok(())

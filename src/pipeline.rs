@@ -48,11 +48,7 @@ pub fn study(loaded: Loaded, options: &modal::Options) -> Result<Study, StudyErr
         }
         Err(e) => return Err(StudyError::Modal(e)),
     };
-    Ok(Study {
-        loaded,
-        model,
-        modal,
-    })
+    Ok(Study { loaded, model, modal })
 }
 
 /// Loads the scenario file, or the embedded reference when `path` is `None`.

@@ -14,11 +14,7 @@ use geardyn::scenario;
 
 fn studies() -> Vec<Study> {
     vec![
-        pipeline::study(
-            scenario::load_reference().unwrap(),
-            &modal::Options::default(),
-        )
-        .unwrap(),
+        pipeline::study(scenario::load_reference().unwrap(), &modal::Options::default()).unwrap(),
         study_file("scenarios/lin_parker_1999_n4.toml"),
         study_text(
             "helical",
@@ -41,8 +37,7 @@ fn matrices_symmetric_and_positive_semidefinite() {
             }
         }
         // K = Kp + mean Ke exactly.
-        let sum =
-            assemble::support_stiffness(&study.model) + assemble::mesh_stiffness(&study.model);
+        let sum = assemble::support_stiffness(&study.model) + assemble::mesh_stiffness(&study.model);
         assert!(frobenius(&(&sum - &k)) <= 1e-15 * frobenius(&k));
         let eigenvalues = k.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
         let bound = 100.0 * n as f64 * f64::EPSILON * frobenius(&k);
@@ -62,21 +57,13 @@ fn residuals_and_orthonormality_at_round_off() {
         let phi = &study.modal.shapes;
         let n = k.nrows() as f64;
         let lambda = Mat::from_fn(phi.ncols(), phi.ncols(), |i, j| {
-            if i == j {
-                study.modal.modes[i].eigenvalue
-            } else {
-                0.0
-            }
+            if i == j { study.modal.modes[i].eigenvalue } else { 0.0 }
         });
         let residual = &k * phi - &m * phi * &lambda;
         // Relative to ||K|| ||Phi||: the backward-error scale of a stable solver.
         let scale = frobenius(&k) * frobenius(phi);
         let r = frobenius(&residual) / scale;
-        assert!(
-            r < 10.0 * n * f64::EPSILON,
-            "{}: residual {r:e}",
-            study.model.name
-        );
+        assert!(r < 10.0 * n * f64::EPSILON, "{}: residual {r:e}", study.model.name);
         let gram = phi.transpose() * &m * phi - Mat::<f64>::identity(phi.ncols(), phi.ncols());
         let o = frobenius(&gram);
         assert!(
@@ -92,9 +79,7 @@ fn kinetic_equals_strain_energy_in_every_mode() {
     for study in studies() {
         let lambda_max = study.modal.modes.last().unwrap().eigenvalue;
         for (j, mode) in study.modal.modes.iter().enumerate() {
-            let phi: Vec<f64> = (0..study.model.n_dofs())
-                .map(|i| study.modal.shapes[(i, j)])
-                .collect();
+            let phi: Vec<f64> = (0..study.model.n_dofs()).map(|i| study.modal.shapes[(i, j)]).collect();
             // 2 T_max = w^2 phi^T M phi = w^2; 2 U = sum k (b.phi)^2.
             let kinetic: f64 = study
                 .model
@@ -104,9 +89,7 @@ fn kinetic_equals_strain_energy_in_every_mode() {
                 .map(|(d, p)| d.mass * p * p)
                 .sum::<f64>()
                 * mode.eigenvalue;
-            let strain: f64 = geardyn::modal::energy::strain_energies(&study.model, &phi)
-                .iter()
-                .sum();
+            let strain: f64 = geardyn::modal::energy::strain_energies(&study.model, &phi).iter().sum();
             assert!(
                 (kinetic - strain).abs() <= 1e-9 * lambda_max,
                 "{} mode {}: T {kinetic} vs U {strain}",
@@ -123,11 +106,7 @@ fn kinetic_equals_strain_energy_in_every_mode() {
 /// parameter of the reference gearbox and every simple (non-repeated) mode.
 #[test]
 fn sensitivities_match_finite_differences() {
-    let base = pipeline::study(
-        scenario::load_reference().unwrap(),
-        &modal::Options::default(),
-    )
-    .unwrap();
+    let base = pipeline::study(scenario::load_reference().unwrap(), &modal::Options::default()).unwrap();
     let params = sensitivity::parameters(&base.model);
     assert!(params.len() > 20);
     for (parameter, _) in params.iter().step_by(3) {

@@ -58,11 +58,7 @@ fn check_published(n: usize) {
         assert_eq!(planet.len(), 3);
         for (got, &want) in planet.iter().zip(&PLANET) {
             assert_eq!(got.1, n - 3, "planet modes have multiplicity N - 3");
-            assert!(
-                rel(got.0, want) < 1e-3,
-                "N={n}: planet {} vs published {want}",
-                got.0
-            );
+            assert!(rel(got.0, want) < 1e-3, "N={n}: planet {} vs published {want}", got.0);
         }
     }
 }
@@ -102,17 +98,9 @@ fn planet_modes_independent_of_n_and_central_bodies() {
             "u_n_per_m = 7e8\nv_n_per_m = 7e8\nrho_z_n_per_m = 3e9",
         );
     assert_ne!(changed, text);
-    let heavy = distinct(
-        &study_text("changed central bodies", &changed).modal,
-        ModeClass::Planet,
-    );
+    let heavy = distinct(&study_text("changed central bodies", &changed).modal, ModeClass::Planet);
     for ((a, b), c) in n4.iter().zip(&n5).zip(&heavy) {
-        assert!(
-            rel(a.0, b.0) < 1e-12,
-            "planet mode {} (N=4) vs {} (N=5)",
-            a.0,
-            b.0
-        );
+        assert!(rel(a.0, b.0) < 1e-12, "planet mode {} (N=4) vs {} (N=5)", a.0, b.0);
         assert!(
             rel(a.0, c.0) < 1e-12,
             "planet mode {} vs {} with other central bodies",
@@ -142,26 +130,17 @@ fn unequal_spacing_keeps_planet_and_rotational_frequencies() {
     let all: Vec<f64> = unequal.modal.modes.iter().map(|m| m.frequency_hz).collect();
     let contains = |f: f64| all.iter().any(|&g| rel(g, f) < 1e-9);
     for (f, _) in distinct(&equal.modal, ModeClass::Planet) {
-        assert!(
-            contains(f),
-            "planet frequency {f} lost with unequal spacing: {all:?}"
-        );
+        assert!(contains(f), "planet frequency {f} lost with unequal spacing: {all:?}");
     }
     for (f, _) in distinct(&equal.modal, ModeClass::RotationalAxial) {
-        assert!(
-            contains(f),
-            "rotational frequency {f} lost with opposed pairs: {all:?}"
-        );
+        assert!(contains(f), "rotational frequency {f} lost with opposed pairs: {all:?}");
     }
     // Not trivially equal: the translational frequencies do move.
     let moved = distinct(&equal.modal, ModeClass::TranslationalTilting)
         .iter()
         .filter(|(f, _)| !contains(*f))
         .count();
-    assert!(
-        moved > 0,
-        "unequal spacing should change some translational frequency"
-    );
+    assert!(moved > 0, "unequal spacing should change some translational frequency");
     // And the planet modes are still recognised as such (central bodies still).
     let planet_modes = unequal
         .modal
@@ -169,8 +148,5 @@ fn unequal_spacing_keeps_planet_and_rotational_frequencies() {
         .iter()
         .filter(|m| m.class == ModeClass::Planet)
         .count();
-    assert_eq!(
-        planet_modes, 3,
-        "one planet mode per planet-mode frequency for N = 4"
-    );
+    assert_eq!(planet_modes, 3, "one planet mode per planet-mode frequency for N = 4");
 }

@@ -27,10 +27,7 @@ fn class_counts_for_three_to_six_planets() {
             assert!(planet.is_empty());
         } else {
             assert_eq!(planet.len(), 6, "N={n}: planet-mode frequencies");
-            assert!(
-                planet.iter().all(|r| r.1 == n - 3),
-                "N={n}: multiplicity N - 3"
-            );
+            assert!(planet.iter().all(|r| r.1 == n - 3), "N={n}: multiplicity N - 3");
         }
     }
 }
@@ -44,10 +41,7 @@ fn split_solve_equals_unsplit_solve() {
         let split: Vec<f64> = study.modal.modes.iter().map(|m| m.eigenvalue).collect();
         let scale = full.last().copied().unwrap();
         for (a, b) in split.iter().zip(&full) {
-            assert!(
-                (a - b).abs() <= 1e-10 * scale,
-                "N={n}: split {a} vs unsplit {b}"
-            );
+            assert!((a - b).abs() <= 1e-10 * scale, "N={n}: split {a} vs unsplit {b}");
         }
     }
 }
@@ -66,16 +60,11 @@ fn mode_shapes_have_their_class_structure() {
                 .dofs
                 .iter()
                 .enumerate()
-                .filter(|(_, d)| {
-                    !matches!(model.bodies[d.body].role, Role::Planet(_))
-                        && locals.contains(&d.local)
-                })
+                .filter(|(_, d)| !matches!(model.bodies[d.body].role, Role::Planet(_)) && locals.contains(&d.local))
                 .map(|(i, _)| shapes[(i, j)].abs())
                 .fold(0.0, f64::max)
         };
-        let size = (0..model.n_dofs())
-            .map(|i| shapes[(i, j)].abs())
-            .fold(0.0, f64::max);
+        let size = (0..model.n_dofs()).map(|i| shapes[(i, j)].abs()).fold(0.0, f64::max);
         let tiny = 1e-9 * size;
         match mode.class {
             ModeClass::RotationalAxial => {
@@ -130,31 +119,17 @@ fn mode_shapes_have_their_class_structure() {
 fn spatial_unequal_spacing() {
     let equal = study_text("equal", &helical_stage(4, None, 5e8));
     // Zs + Zr = 120: positions must be multiples of 3 deg.
-    let unequal = study_text(
-        "opposed",
-        &helical_stage(4, Some(&[0.0, 81.0, 180.0, 261.0]), 5e8),
-    );
+    let unequal = study_text("opposed", &helical_stage(4, Some(&[0.0, 81.0, 180.0, 261.0]), 5e8));
     let all: Vec<f64> = unequal.modal.modes.iter().map(|m| m.frequency_hz).collect();
     let contains = |f: f64| all.iter().any(|&g| rel(g, f) < 1e-8);
     for (f, _) in distinct(&equal.modal, ModeClass::Planet) {
         assert!(contains(f), "planet frequency {f} lost");
     }
     for (f, _) in distinct(&equal.modal, ModeClass::RotationalAxial) {
-        assert!(
-            contains(f),
-            "rotational-axial frequency {f} lost with opposed pairs"
-        );
+        assert!(contains(f), "rotational-axial frequency {f} lost with opposed pairs");
     }
-    let arbitrary = study_text(
-        "arbitrary",
-        &helical_stage(4, Some(&[0.0, 81.0, 165.0, 279.0]), 5e8),
-    );
-    let all: Vec<f64> = arbitrary
-        .modal
-        .modes
-        .iter()
-        .map(|m| m.frequency_hz)
-        .collect();
+    let arbitrary = study_text("arbitrary", &helical_stage(4, Some(&[0.0, 81.0, 165.0, 279.0]), 5e8));
+    let all: Vec<f64> = arbitrary.modal.modes.iter().map(|m| m.frequency_hz).collect();
     for (f, _) in distinct(&equal.modal, ModeClass::Planet) {
         assert!(
             all.iter().any(|&g| rel(g, f) < 1e-8),

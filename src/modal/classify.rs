@@ -63,13 +63,8 @@ pub fn classify(
             }
             match &model.stages[stage].kind {
                 StageKind::Bevel => (ModeClass::Bevel, Some(stage)),
-                StageKind::Planetary(_) if split_stages.contains(&stage) => {
-                    (ModeClass::RotationalAxial, Some(stage))
-                }
-                StageKind::Planetary(_) => (
-                    by_central_motion(model, stage, kinetic, options),
-                    Some(stage),
-                ),
+                StageKind::Planetary(_) if split_stages.contains(&stage) => (ModeClass::RotationalAxial, Some(stage)),
+                StageKind::Planetary(_) => (by_central_motion(model, stage, kinetic, options), Some(stage)),
             }
         }
     }
@@ -122,8 +117,7 @@ pub fn assign_multiplicities(modes: &mut [Mode], tolerance: f64) {
     let close = |a: &Mode, b: &Mode| {
         a.family == b.family
             && a.class == b.class
-            && (a.frequency_hz - b.frequency_hz).abs()
-                <= tolerance * a.frequency_hz.max(b.frequency_hz)
+            && (a.frequency_hz - b.frequency_hz).abs() <= tolerance * a.frequency_hz.max(b.frequency_hz)
     };
     let mut cluster = vec![usize::MAX; modes.len()];
     let mut next = 0;

@@ -11,12 +11,7 @@ use crate::model::Model;
 
 /// Share of kinetic energy per DOF (M is diagonal).
 pub fn kinetic_shares(model: &Model, phi: &[f64]) -> Vec<f64> {
-    let raw: Vec<f64> = model
-        .dofs
-        .iter()
-        .zip(phi)
-        .map(|(d, &p)| d.mass * p * p)
-        .collect();
+    let raw: Vec<f64> = model.dofs.iter().zip(phi).map(|(d, &p)| d.mass * p * p).collect();
     normalise(raw)
 }
 

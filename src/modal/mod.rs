@@ -132,8 +132,7 @@ pub fn analyze(model: &Model, options: &Options) -> Result<ModalResult, ModalErr
         } else {
             energy::strain_shares(model, phi)
         };
-        let (class, stage) =
-            classify::classify(model, *family, rigid, &kinetic, &split_stages, options);
+        let (class, stage) = classify::classify(model, *family, rigid, &kinetic, &split_stages, options);
         modes.push(Mode {
             index: j + 1,
             frequency_hz: eigenvalue.sqrt() / (2.0 * std::f64::consts::PI),
@@ -156,11 +155,7 @@ pub fn analyze(model: &Model, options: &Options) -> Result<ModalResult, ModalErr
 
 /// The symmetry split, with every stage whose blocks are not decoupled in K and M
 /// (relative size above 1e-10) folded back into the rest.
-fn invariant_split(
-    model: &Model,
-    k: MatRef<'_, f64>,
-    m: MatRef<'_, f64>,
-) -> (Vec<symmetry::Subspace>, Vec<usize>) {
+fn invariant_split(model: &Model, k: MatRef<'_, f64>, m: MatRef<'_, f64>) -> (Vec<symmetry::Subspace>, Vec<usize>) {
     let mut exclude = Vec::new();
     loop {
         let (subspaces, split) = symmetry::split(model, &exclude);
@@ -171,11 +166,7 @@ fn invariant_split(
     }
 }
 
-fn first_coupled_stage(
-    subspaces: &[symmetry::Subspace],
-    k: MatRef<'_, f64>,
-    m: MatRef<'_, f64>,
-) -> Option<usize> {
+fn first_coupled_stage(subspaces: &[symmetry::Subspace], k: MatRef<'_, f64>, m: MatRef<'_, f64>) -> Option<usize> {
     let scale = |a: MatRef<'_, f64>| energy::max_abs(a).max(f64::MIN_POSITIVE);
     let (k_scale, m_scale) = (scale(k), scale(m));
     for (a, sa) in subspaces.iter().enumerate() {
@@ -184,13 +175,9 @@ fn first_coupled_stage(
         for sb in subspaces.iter().skip(a + 1) {
             let kc = sb.basis.transpose() * &kv;
             let mc = sb.basis.transpose() * &mv;
-            if energy::max_abs(kc.as_ref()) > 1e-10 * k_scale
-                || energy::max_abs(mc.as_ref()) > 1e-10 * m_scale
-            {
+            if energy::max_abs(kc.as_ref()) > 1e-10 * k_scale || energy::max_abs(mc.as_ref()) > 1e-10 * m_scale {
                 return [sa.family, sb.family].iter().find_map(|f| match f {
-                    Family::TranslationalTilting { stage } | Family::Planet { stage } => {
-                        Some(*stage)
-                    }
+                    Family::TranslationalTilting { stage } | Family::Planet { stage } => Some(*stage),
                     Family::Rest => None,
                 });
             }
@@ -205,10 +192,7 @@ fn check_drive_motion(model: &Model, kinetic: &[f64]) -> Result<(), ModalError> 
         .iter()
         .enumerate()
         .filter(|(i, _)| !model.dofs[*i].drive_motion)
-        .fold(
-            (0, 0.0),
-            |best, (i, &s)| if s > best.1 { (i, s) } else { best },
-        );
+        .fold((0, 0.0), |best, (i, &s)| if s > best.1 { (i, s) } else { best });
     if share > 1e-6 {
         return Err(ModalError::Unsupported {
             dof,

@@ -29,12 +29,7 @@ pub enum SolveError {
 pub fn solve(k: MatRef<'_, f64>, m: MatRef<'_, f64>) -> Result<Eigen, SolveError> {
     let n = k.nrows();
     if k.ncols() != n || m.nrows() != n || m.ncols() != n {
-        return Err(SolveError::Shape(
-            k.nrows(),
-            k.ncols(),
-            m.nrows(),
-            m.ncols(),
-        ));
+        return Err(SolveError::Shape(k.nrows(), k.ncols(), m.nrows(), m.ncols()));
     }
     if n == 0 {
         return Ok(Eigen {
@@ -42,9 +37,7 @@ pub fn solve(k: MatRef<'_, f64>, m: MatRef<'_, f64>) -> Result<Eigen, SolveError
             modes: Mat::zeros(0, 0),
         });
     }
-    let llt = m
-        .llt(Side::Lower)
-        .map_err(|_| SolveError::MassNotPositive)?;
+    let llt = m.llt(Side::Lower).map_err(|_| SolveError::MassNotPositive)?;
     let l = llt.L();
     // X = L^-1 K, then A = L^-1 X^T = L^-1 K L^-T (K symmetric).
     let mut x = k.to_owned();
@@ -57,7 +50,6 @@ pub fn solve(k: MatRef<'_, f64>, m: MatRef<'_, f64>) -> Result<Eigen, SolveError
         .map_err(|_| SolveError::NoConvergence)?;
     let eigenvalues: Vec<f64> = (0..n).map(|i| evd.S()[i]).collect();
     let mut modes = evd.U().to_owned();
-    l.transpose()
-        .solve_upper_triangular_in_place(modes.as_mut());
+    l.transpose().solve_upper_triangular_in_place(modes.as_mut());
     Ok(Eigen { eigenvalues, modes })
 }

@@ -69,11 +69,7 @@ pub fn split(model: &Model, exclude: &[usize]) -> (Vec<Subspace>, Vec<usize>) {
             }
         }
         for local in 0..6 {
-            let dofs: Vec<usize> = p
-                .planets
-                .iter()
-                .filter_map(|&b| model.bodies[b].dofs[local])
-                .collect();
+            let dofs: Vec<usize> = p.planets.iter().filter_map(|&b| model.bodies[b].dofs[local]).collect();
             if dofs.len() != count {
                 continue;
             }

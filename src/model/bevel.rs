@@ -43,18 +43,10 @@ pub fn geometry(s: &BevelStage) -> BevelGeometry {
     let t = a1.cross(&a2);
     let generator = a1 * g1.cos() + a2 * g1.sin();
     let cone_normal = -a1 * g1.sin() + a2 * g1.cos();
-    let (alpha, beta) = (
-        s.pressure_angle_deg.to_radians(),
-        s.spiral_angle_deg.to_radians(),
-    );
-    let h = if s.pinion_hand == Hand::Right {
-        1.0
-    } else {
-        -1.0
-    };
-    let normal = t * (alpha.cos() * beta.cos())
-        + generator * (h * alpha.cos() * beta.sin())
-        + cone_normal * alpha.sin();
+    let (alpha, beta) = (s.pressure_angle_deg.to_radians(), s.spiral_angle_deg.to_radians());
+    let h = if s.pinion_hand == Hand::Right { 1.0 } else { -1.0 };
+    let normal =
+        t * (alpha.cos() * beta.cos()) + generator * (h * alpha.cos() * beta.sin()) + cone_normal * alpha.sin();
     BevelGeometry {
         pinion_radius_m: mean * g1.sin(),
         wheel_radius_m: mean * g1.cos(),
@@ -75,23 +67,9 @@ pub fn build(b: &mut Builder, s: &BevelStage, at: &FieldPath) {
     let pinion_origin = a1 * geo.contact_m.dot(&a1);
     let wheel_origin = a2 * geo.contact_m.dot(&a2);
 
-    let pinion = b.add_body(
-        "pinion".into(),
-        stage,
-        Role::Pinion,
-        pinion_frame,
-        pinion_origin,
-        None,
-    );
+    let pinion = b.add_body("pinion".into(), stage, Role::Pinion, pinion_frame, pinion_origin, None);
     add_translations(b, pinion, &s.pinion, &at.key("pinion"));
-    let motor = b.add_body(
-        "motor".into(),
-        stage,
-        Role::Motor,
-        pinion_frame,
-        pinion_origin,
-        None,
-    );
+    let motor = b.add_body("motor".into(), stage, Role::Motor, pinion_frame, pinion_origin, None);
     let shaft_path = at.key("motor_shaft").key("torsional_stiffness_n_m_per_rad");
     b.add_dof(
         motor,
@@ -101,22 +79,8 @@ pub fn build(b: &mut Builder, s: &BevelStage, at: &FieldPath) {
         true,
         shaft_path.clone(),
     );
-    b.add_dof(
-        pinion,
-        RZ,
-        BEVEL_NAMES[RZ],
-        s.pinion.inertia_kg_m2,
-        true,
-        shaft_path,
-    );
-    let wheel = b.add_body(
-        "wheel".into(),
-        stage,
-        Role::Wheel,
-        wheel_frame,
-        wheel_origin,
-        None,
-    );
+    b.add_dof(pinion, RZ, BEVEL_NAMES[RZ], s.pinion.inertia_kg_m2, true, shaft_path);
+    let wheel = b.add_body("wheel".into(), stage, Role::Wheel, wheel_frame, wheel_origin, None);
     add_translations(b, wheel, &s.wheel, &at.key("wheel"));
     b.add_dof(
         wheel,
@@ -164,11 +128,7 @@ pub fn build(b: &mut Builder, s: &BevelStage, at: &FieldPath) {
 
 fn add_translations(b: &mut Builder, body: usize, gear: &BevelGear, at: &FieldPath) {
     for local in [U, V, W] {
-        let key = if local == W {
-            "axial_n_per_m"
-        } else {
-            "lateral_n_per_m"
-        };
+        let key = if local == W { "axial_n_per_m" } else { "lateral_n_per_m" };
         b.add_dof(
             body,
             local,

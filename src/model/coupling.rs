@@ -12,27 +12,18 @@ pub fn build(b: &mut Builder, c: &Coupling, at: &FieldPath) {
     for (side, name) in c.dofs.iter().enumerate() {
         let path = at.key("dofs").index(side);
         let Some(index) = b.dof_named(name) else {
-            let known: Vec<&str> = b
-                .dofs
-                .iter()
-                .map(|d| d.name.as_str())
-                .filter(|n| {
-                    n.ends_with("rho_z")
-                        || n.ends_with(".w")
-                        || n.ends_with("theta")
-                        || n.ends_with(".z")
-                })
-                .collect();
-            b.problems.push(Problem::new(path, format!("expected the name of a DOF, found {name:?}; DOFs that couplings usually join: {}", known.join(", "))));
+            let hint = closest(b.dofs.iter().map(|d| d.name.as_str()), name)
+                .map_or_else(String::new, |c| format!(" (did you mean {c:?}?)"));
+            let message = format!(
+                "expected the name of a DOF such as \"stage1.sun.rho_z\" or \"wheel.theta\", found {name:?}{hint}"
+            );
+            b.problems.push(Problem::new(path, message));
             return;
         };
         let dof = &b.dofs[index];
         let body = &b.bodies[dof.body];
         let sign = if side == 0 { 1.0 } else { -1.0 };
-        match (
-            c.torsional_stiffness_n_m_per_rad.is_some(),
-            dof.is_rotation(),
-        ) {
+        match (c.torsional_stiffness_n_m_per_rad.is_some(), dof.is_rotation()) {
             (true, true) => {
                 if body.rho_radius_m.is_none() && name.contains(".rho_") {
                     b.problems.push(Problem::new(path, format!("expected a body with a known radius: {name} is R * angle and the torsional coupling needs the angle; give the body's radius_m or the stage's normal_module_m")));
@@ -42,20 +33,24 @@ pub fn build(b: &mut Builder, c: &Coupling, at: &FieldPath) {
             }
             (false, false) => coefficients.push((index, sign)),
             (true, false) => {
-                b.problems.push(Problem::new(path, format!("expected a rotation DOF for a torsional coupling, found the translation {name:?}")));
+                b.problems.push(Problem::new(
+                    path,
+                    format!("expected a rotation DOF for a torsional coupling, found the translation {name:?}"),
+                ));
                 return;
             }
             (false, true) => {
-                b.problems.push(Problem::new(path, format!("expected a translation DOF for an axial coupling, found the rotation {name:?}")));
+                b.problems.push(Problem::new(
+                    path,
+                    format!("expected a translation DOF for an axial coupling, found the rotation {name:?}"),
+                ));
                 return;
             }
         }
     }
     if b.dofs[coefficients[0].0].body == b.dofs[coefficients[1].0].body {
-        b.problems.push(Problem::new(
-            at.key("dofs"),
-            "expected DOFs of two different bodies",
-        ));
+        b.problems
+            .push(Problem::new(at.key("dofs"), "expected DOFs of two different bodies"));
         return;
     }
     let k = c
@@ -69,4 +64,29 @@ pub fn build(b: &mut Builder, c: &Coupling, at: &FieldPath) {
         k,
         coefficients,
     );
+}
+
+/// The candidate nearest to `name` in edit distance, if it is close (at most 3 edits).
+fn closest<'a>(candidates: impl Iterator<Item = &'a str>, name: &str) -> Option<&'a str> {
+    candidates
+        .map(|c| (edit_distance(c, name), c))
+        .filter(|(d, _)| *d <= 3)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
+/// Levenshtein distance.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut previous = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let substitution = previous + usize::from(ca != cb);
+            previous = row[j + 1];
+            row[j + 1] = substitution.min(row[j] + 1).min(previous + 1);
+        }
+    }
+    row[b.len()]
 }

@@ -37,10 +37,7 @@ pub fn rotation_about(body: &Body, a: Vector3<f64>) -> Vec<(usize, f64)> {
     let mut out = Vec::with_capacity(3);
     for axis in 0..3 {
         if let Some(i) = body.dofs[RX + axis] {
-            out.push((
-                i,
-                body.frame.column(axis).dot(&a) * body.angle_per_coordinate(),
-            ));
+            out.push((i, body.frame.column(axis).dot(&a) * body.angle_per_coordinate()));
         }
     }
     out

@@ -15,9 +15,7 @@ use nalgebra::{Matrix3, Vector3};
 use super::dof::{RX, RY, RZ, Role, STAGE_NAMES, U, V, W};
 use super::kinematics::{point_motion, rotation_about};
 use super::{Builder, Deflection, MeshKind, Planetary, Spring, SpringGroup, StageKind};
-use crate::scenario::{
-    Body as BodySpec, FieldPath, Hand, ModelKind, PlanetTiltSupport, PlanetaryStage, Problem,
-};
+use crate::scenario::{Body as BodySpec, FieldPath, Hand, ModelKind, PlanetTiltSupport, PlanetaryStage, Problem};
 
 /// Transverse pressure angle and base helix angle (rad) from the normal pressure angle
 /// and the pitch helix angle: tan a_t = tan a_n / cos b, tan b_b = tan b cos a_t
@@ -40,14 +38,9 @@ struct Radii {
 
 fn radii(s: &PlanetaryStage, transverse: f64) -> Radii {
     let helix = s.helix_angle_deg.to_radians();
-    let pitch = |z: u32| {
-        s.normal_module_m
-            .map(|m| m * f64::from(z) / (2.0 * helix.cos()))
-    };
+    let pitch = |z: u32| s.normal_module_m.map(|m| m * f64::from(z) / (2.0 * helix.cos()));
     let base = |z: u32| pitch(z).map(|r| r * transverse.cos());
-    let carrier = pitch(s.sun_teeth)
-        .zip(pitch(s.planet_teeth))
-        .map(|(a, b)| a + b);
+    let carrier = pitch(s.sun_teeth).zip(pitch(s.planet_teeth)).map(|(a, b)| a + b);
     Radii {
         sun: s.sun.radius_m.or(base(s.sun_teeth)),
         ring: s.ring.radius_m.or(base(s.ring_teeth)),
@@ -86,10 +79,7 @@ fn masses(spec: &BodySpec) -> [f64; 6] {
 pub fn build(b: &mut Builder, s: &PlanetaryStage, at: &FieldPath) {
     let kind = b.scenario.model;
     let keep = present(kind);
-    let (transverse, base_helix) = transverse_angles(
-        s.pressure_angle_deg.to_radians(),
-        s.helix_angle_deg.to_radians(),
-    );
+    let (transverse, base_helix) = transverse_angles(s.pressure_angle_deg.to_radians(), s.helix_angle_deg.to_radians());
     let r = radii(s, transverse);
     let n = s.planets as usize;
     let angles: Vec<f64> = match &s.planet_angles_deg {
@@ -107,32 +97,14 @@ pub fn build(b: &mut Builder, s: &PlanetaryStage, at: &FieldPath) {
     let identity = Matrix3::identity();
     let zero = Vector3::zeros();
     let central = |b: &mut Builder, member: &str, role, spec: &BodySpec, radius| {
-        let body = b.add_body(
-            format!("{}.{member}", s.name),
-            stage,
-            role,
-            identity,
-            zero,
-            radius,
-        );
+        let body = b.add_body(format!("{}.{member}", s.name), stage, role, identity, zero, radius);
         let m = masses(spec);
         for local in (0..6).filter(|&l| keep[l]) {
             let key = bearing_values(spec)[local].1;
             let support = at.key(member).key("bearing").key(key);
-            b.add_dof(
-                body,
-                local,
-                STAGE_NAMES[local],
-                m[local],
-                local == RZ,
-                support,
-            );
+            b.add_dof(body, local, STAGE_NAMES[local], m[local], local == RZ, support);
         }
-        for (local, &(k, key)) in bearing_values(spec)
-            .iter()
-            .enumerate()
-            .filter(|(l, _)| keep[*l])
-        {
+        for (local, &(k, key)) in bearing_values(spec).iter().enumerate().filter(|(l, _)| keep[*l]) {
             let dof = b.bodies[body].dofs[local].expect("kept coordinate");
             b.add_spring(
                 format!("{}.{member}.bearing.{}", s.name, STAGE_NAMES[local]),
@@ -216,20 +188,10 @@ fn add_planet(
     let frame = Matrix3::from_columns(&[e_r, e_t, Vector3::z()]);
     let origin = e_r * carrier_radius.unwrap_or(1.0);
     let name = format!("{}.planet{}", s.name, i + 1);
-    let body = b.add_body(
-        name,
-        stage,
-        Role::Planet(i + 1),
-        frame,
-        origin,
-        planet_radius,
-    );
+    let body = b.add_body(name, stage, Role::Planet(i + 1), frame, origin, planet_radius);
     let m = masses(&s.planet);
     for local in (0..6).filter(|&l| keep[l]) {
-        let support = at
-            .key("planet")
-            .key("bearing")
-            .key(bearing_values(&s.planet)[local].1);
+        let support = at.key("planet").key("bearing").key(bearing_values(&s.planet)[local].1);
         b.add_dof(
             body,
             local,
@@ -270,10 +232,7 @@ fn planet_supports(
         let direction = frame.column(local).into_owned();
         let deflection = Deflection::new()
             .add(&point_motion(&b.bodies[carrier], pin, direction), 1.0)
-            .add(
-                &point_motion(&b.bodies[planet], Vector3::zeros(), direction),
-                -1.0,
-            )
+            .add(&point_motion(&b.bodies[planet], Vector3::zeros(), direction), -1.0)
             .finish();
         let name = format!("{}.planet{}.bearing.{}", s.name, i + 1, STAGE_NAMES[local]);
         b.add_spring(

@@ -35,11 +35,7 @@ fn title(model: &Model, m: &Mode) -> String {
 
 /// Kinetic energy per DOF, grouped by body.
 pub fn kinetic_figure(model: &Model, modes: &[&Mode]) -> EnergyFigure {
-    let keys: Vec<String> = model
-        .dofs
-        .iter()
-        .map(|d| model.bodies[d.body].name.clone())
-        .collect();
+    let keys: Vec<String> = model.dofs.iter().map(|d| model.bodies[d.body].name.clone()).collect();
     EnergyFigure {
         quantity: "modal kinetic energy".into(),
         slot_labels: model
@@ -67,23 +63,13 @@ pub fn strain_figure(model: &Model, modes: &[&Mode]) -> EnergyFigure {
         SpringGroup::Mesh => format!("{} meshes", name.split('.').next().unwrap_or("")),
     };
     let label = |name: &str, group: SpringGroup| match group {
-        SpringGroup::Bearing | SpringGroup::Mesh => {
-            name.rsplit('.').next().unwrap_or(name).to_string()
-        }
+        SpringGroup::Bearing | SpringGroup::Mesh => name.rsplit('.').next().unwrap_or(name).to_string(),
         _ => name.trim_start_matches("coupling.").to_string(),
     };
-    let keys: Vec<String> = model
-        .springs
-        .iter()
-        .map(|s| key(&s.name, s.group))
-        .collect();
+    let keys: Vec<String> = model.springs.iter().map(|s| key(&s.name, s.group)).collect();
     EnergyFigure {
         quantity: "modal strain energy".into(),
-        slot_labels: model
-            .springs
-            .iter()
-            .map(|s| label(&s.name, s.group))
-            .collect(),
+        slot_labels: model.springs.iter().map(|s| label(&s.name, s.group)).collect(),
         groups: groups(&keys),
         modes: modes
             .iter()

@@ -86,11 +86,7 @@ pub fn modal_json<'a>(model: &'a Model, modal: &ModalResult) -> ModalJson<'a> {
             }
         })
         .collect();
-    let strain_energy_by_slot = modal
-        .modes
-        .iter()
-        .map(|m| layout.strain_in_slots(&m.strain))
-        .collect();
+    let strain_energy_by_slot = modal.modes.iter().map(|m| layout.strain_in_slots(&m.strain)).collect();
     ModalJson {
         geardyn_version: env!("CARGO_PKG_VERSION"),
         scenario: &model.name,

@@ -60,10 +60,7 @@ pub fn publication_layout(model: &Model) -> Layout {
                 push("pinion.torsion".into(), None);
                 push("motor_shaft".into(), find("motor_shaft"));
                 for axis in &BEVEL_NAMES[..3] {
-                    push(
-                        format!("wheel.bearing.{axis}"),
-                        find(&format!("wheel.bearing.{axis}")),
-                    );
+                    push(format!("wheel.bearing.{axis}"), find(&format!("wheel.bearing.{axis}")));
                 }
                 push("wheel.torsion".into(), wheel_torsion(model));
             }

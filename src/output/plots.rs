@@ -29,8 +29,7 @@ use plotters::drawing::{DrawingArea, IntoDrawingArea};
 use plotters::element::{PathElement, Rectangle};
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{
-    Color, FontDesc, FontFamily, FontStyle, FontTransform, RGBColor, ShapeStyle, TextStyle,
-    register_font,
+    Color, FontDesc, FontFamily, FontStyle, FontTransform, RGBColor, ShapeStyle, TextStyle, register_font,
 };
 
 /// A named run of consecutive slots, e.g. `"pinion"` over slots `0..3`, `"stage1.sun"` over
@@ -83,9 +82,7 @@ pub enum PlotError {
         expected: usize,
         found: usize,
     },
-    #[error(
-        "slot group \"{name}\" covers slots {start}..{end}, outside the figure's {slots} slots"
-    )]
+    #[error("slot group \"{name}\" covers slots {start}..{end}, outside the figure's {slots} slots")]
     GroupOutOfRange {
         name: String,
         start: usize,
@@ -231,8 +228,7 @@ impl Layout {
 
 fn ensure_font() -> Result<(), PlotError> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
-    let ok =
-        *REGISTERED.get_or_init(|| register_font(FAMILY, FontStyle::Normal, FONT_BYTES).is_ok());
+    let ok = *REGISTERED.get_or_init(|| register_font(FAMILY, FontStyle::Normal, FONT_BYTES).is_ok());
     if ok { Ok(()) } else { Err(PlotError::Font) }
 }
 
@@ -468,11 +464,7 @@ fn split_group_name(name: &str) -> (Option<&str>, &str) {
 
 /// Labels for `spans`; horizontal when the text fits the span, else rotated (reading upwards).
 /// Returns the labels and the height of their row.
-fn span_labels(
-    spans: Vec<(String, Range<usize>)>,
-    slot_w: f64,
-    size: f64,
-) -> (Vec<SpanLabel>, i32) {
+fn span_labels(spans: Vec<(String, Range<usize>)>, slot_w: f64, size: f64) -> (Vec<SpanLabel>, i32) {
     let line_h = (size * 1.45).ceil() as i32;
     let mut row_h = 0;
     let mut labels = Vec::with_capacity(spans.len());
@@ -487,11 +479,7 @@ fn span_labels(
             (text, true, w.ceil() as i32 + 8)
         };
         row_h = row_h.max(h);
-        labels.push(SpanLabel {
-            text,
-            slots,
-            rotated,
-        });
+        labels.push(SpanLabel { text, slots, rotated });
     }
     (labels, row_h)
 }
@@ -519,10 +507,7 @@ fn layout(figure: &EnergyFigure) -> Result<Layout, PlotError> {
         .map(|s| abbreviate(s.trim(), SLOT_LABEL_CHARS))
         .collect();
     let show_slot_labels = slot_size >= 8.0;
-    let max_w = slot_labels
-        .iter()
-        .map(|s| text_width(s, slot_size))
-        .fold(0.0, f64::max);
+    let max_w = slot_labels.iter().map(|s| text_width(s, slot_size)).fold(0.0, f64::max);
     let rotate_slot_labels = max_w + 4.0 > slot_w;
     let slot_row_h = if !show_slot_labels {
         4
@@ -555,11 +540,7 @@ fn layout(figure: &EnergyFigure) -> Result<Layout, PlotError> {
     }
     let (leaves, leaf_row_h) = span_labels(leaf_spans, slot_w, GROUP_SIZE);
     let (prefixes, prefix_row_h) = span_labels(prefix_spans, slot_w, PREFIX_SIZE);
-    let prefix_row_h = if prefixes.is_empty() {
-        0
-    } else {
-        prefix_row_h + 8
-    };
+    let prefix_row_h = if prefixes.is_empty() { 0 } else { prefix_row_h + 8 };
 
     let panels_y0 = HEADER;
     let n_modes = figure.modes.len() as i32;
@@ -603,11 +584,7 @@ fn axis_max(max: f64) -> (f64, f64) {
         (0.8, 0.2),
         (1.0, 0.2),
     ];
-    let target = if max.is_finite() && max > 0.0 {
-        max * 1.1
-    } else {
-        1.0
-    };
+    let target = if max.is_finite() && max > 0.0 { max * 1.1 } else { 1.0 };
     STEPS
         .iter()
         .copied()
@@ -626,11 +603,7 @@ fn tick_text(v: f64, step: f64) -> String {
 }
 
 fn clean(f: f64) -> f64 {
-    if f.is_finite() {
-        f.clamp(0.0, 1.0)
-    } else {
-        0.0
-    }
+    if f.is_finite() { f.clamp(0.0, 1.0) } else { 0.0 }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -689,14 +662,9 @@ fn label(
         let (advance, lsb) = m.h_metrics(c, size);
         if !c.is_whitespace() {
             let along = pen + lsb;
-            let at = if rotated {
-                (x, y - along)
-            } else {
-                (x + along, y)
-            };
+            let at = if rotated { (x, y - along) } else { (x + along, y) };
             let at = (at.0.round() as i32, at.1.round() as i32);
-            area.draw_text(c.encode_utf8(&mut buf), &style, at)
-                .map_err(draw_err)?;
+            area.draw_text(c.encode_utf8(&mut buf), &style, at).map_err(draw_err)?;
         }
         pen += advance;
     }
@@ -721,12 +689,7 @@ fn vline(area: &Area, x: f64, y0: f64, y1: f64, style: ShapeStyle) -> Result<(),
     .map_err(draw_err)
 }
 
-fn rect(
-    area: &Area,
-    (x0, y0): (f64, f64),
-    (x1, y1): (f64, f64),
-    style: ShapeStyle,
-) -> Result<(), PlotError> {
+fn rect(area: &Area, (x0, y0): (f64, f64), (x1, y1): (f64, f64), style: ShapeStyle) -> Result<(), PlotError> {
     area.draw(&Rectangle::new(
         [
             (x0.round() as i32, y0.round() as i32),
@@ -774,11 +737,7 @@ fn draw_figure(area: &Area, l: &Layout, figure: &EnergyFigure) -> Result<(), Plo
 
     // Header: the quantity, capitalised, and what the bars are.
     let quantity = figure.quantity.trim();
-    let mut header: String = quantity
-        .chars()
-        .take(1)
-        .flat_map(char::to_uppercase)
-        .collect();
+    let mut header: String = quantity.chars().take(1).flat_map(char::to_uppercase).collect();
     header.extend(quantity.chars().skip(1));
     if header.is_empty() {
         header.push_str("Energy");
@@ -803,14 +762,7 @@ fn draw_figure(area: &Area, l: &Layout, figure: &EnergyFigure) -> Result<(), Plo
     // Shared y label, centred on the panel stack.
     let stack_top = l.panels_y0 as f64 + PANEL_TITLE as f64;
     let stack_bottom = l.axis_bottom(figure.modes.len()) as f64;
-    let y_text = format!(
-        "fraction of {}",
-        if quantity.is_empty() {
-            "energy"
-        } else {
-            quantity
-        }
-    );
+    let y_text = format!("fraction of {}", if quantity.is_empty() { "energy" } else { quantity });
     let y_text = fit_width(&y_text, AXIS_SIZE, stack_bottom - l.panels_y0 as f64);
     label(
         area,
@@ -835,28 +787,10 @@ fn draw_figure(area: &Area, l: &Layout, figure: &EnergyFigure) -> Result<(), Plo
         let cx = (l.x(i) + l.x(i + 1)) / 2.0;
         if l.rotate_slot_labels {
             let at = (cx, slot_top);
-            label(
-                area,
-                text,
-                at,
-                l.slot_size,
-                MUTED,
-                HPos::Right,
-                VPos::Center,
-                true,
-            )?;
+            label(area, text, at, l.slot_size, MUTED, HPos::Right, VPos::Center, true)?;
         } else {
             let at = (cx, slot_top + l.slot_size * 0.6);
-            label(
-                area,
-                text,
-                at,
-                l.slot_size,
-                MUTED,
-                HPos::Center,
-                VPos::Center,
-                false,
-            )?;
+            label(area, text, at, l.slot_size, MUTED, HPos::Center, VPos::Center, false)?;
         }
     }
     let leaf_top = axis_y + l.slot_row_h as f64;
@@ -1030,12 +964,7 @@ fn draw_panel(area: &Area, l: &Layout, mode: &ModeBars, top: i32) -> Result<(), 
         }
         let (a, b) = (l.x(i) + gap, l.x(i + 1) - gap);
         let y = y_of(v).min(py1 - 1.0); // at least 1 px, so tiny shares stay visible
-        rect(
-            area,
-            (a, y),
-            (b.max(a + 1.0), py1),
-            bar_color(l, i).filled(),
-        )?;
+        rect(area, (a, y), (b.max(a + 1.0), py1), bar_color(l, i).filled())?;
     }
 
     // Values of the dominant bars (at most 4, at least 5 % of the energy, not crowded).
@@ -1122,11 +1051,7 @@ mod tests {
                 let sum: f64 = f.iter().sum();
                 f.iter_mut().for_each(|x| *x /= sum);
                 ModeBars {
-                    title: format!(
-                        "mode {}, {:.1} Hz, test mode",
-                        m + 1,
-                        10.0 + 20.0 * m as f64
-                    ),
+                    title: format!("mode {}, {:.1} Hz, test mode", m + 1, 10.0 + 20.0 * m as f64),
                     fractions: f,
                 }
             })
@@ -1236,24 +1161,15 @@ mod tests {
         let mut f = sample(2);
         f.modes[1].fractions.pop();
         let e = write_energy_figure(&path, &f).unwrap_err();
-        assert!(
-            matches!(e, PlotError::SlotCountMismatch { mode: 1, .. }),
-            "{e}"
-        );
+        assert!(matches!(e, PlotError::SlotCountMismatch { mode: 1, .. }), "{e}");
 
         let mut f = sample(1);
         f.modes.clear();
-        assert!(matches!(
-            write_energy_figure(&path, &f),
-            Err(PlotError::NoModes)
-        ));
+        assert!(matches!(write_energy_figure(&path, &f), Err(PlotError::NoModes)));
 
         let mut f = sample(1);
         f.slot_labels.clear();
-        assert!(matches!(
-            write_energy_figure(&path, &f),
-            Err(PlotError::NoSlots)
-        ));
+        assert!(matches!(write_energy_figure(&path, &f), Err(PlotError::NoSlots)));
 
         let mut f = sample(1);
         f.groups[1].slots = 80..90;

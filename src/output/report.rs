@@ -45,9 +45,7 @@ pub fn class_rows(model: &Model, modal: &ModalResult) -> Vec<ClassRow> {
     let mut rows: Vec<ClassRow> = Vec::new();
     for m in modes {
         let stage = stage_name(model, m);
-        let same = |r: &ClassRow| {
-            r.class == m.class && r.stage == stage && r.multiplicity == m.multiplicity
-        };
+        let same = |r: &ClassRow| r.class == m.class && r.stage == stage && r.multiplicity == m.multiplicity;
         if !rows.last().is_some_and(same) {
             rows.push(ClassRow {
                 class: m.class,
@@ -59,8 +57,7 @@ pub fn class_rows(model: &Model, modal: &ModalResult) -> Vec<ClassRow> {
         let row = rows.last_mut().expect("just pushed");
         match row.frequencies.last_mut() {
             Some((f, numbers))
-                if numbers.len() < m.multiplicity
-                    && (*f - m.frequency_hz).abs() <= 1e-6 * f.max(m.frequency_hz) =>
+                if numbers.len() < m.multiplicity && (*f - m.frequency_hz).abs() <= 1e-6 * f.max(m.frequency_hz) =>
             {
                 numbers.push(m.index)
             }
@@ -97,10 +94,7 @@ pub fn render_class_table(model: &Model, modal: &ModalResult) -> String {
                 format!(
                     "{} ({})",
                     hz(*f),
-                    n.iter()
-                        .map(|i| i.to_string())
-                        .collect::<Vec<_>>()
-                        .join(",")
+                    n.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(",")
                 )
             })
             .collect();
@@ -122,12 +116,7 @@ pub fn render_dominant_table(model: &Model, modal: &ModalResult) -> String {
     let _ = writeln!(
         out,
         "{:>4} {:>9} {:<22} {:<8} {:<32} {:<34}",
-        "mode",
-        "f [Hz]",
-        "class",
-        "stage",
-        "dominant motion (kinetic share)",
-        "dominant strain (strain share)"
+        "mode", "f [Hz]", "class", "stage", "dominant motion (kinetic share)", "dominant strain (strain share)"
     );
     for m in &modal.modes {
         let dof = m.dominant_dof();

@@ -49,13 +49,12 @@ pub enum ScenarioError {
     Syntax {
         file: PathBuf,
         location: Option<Location>,
+        /// The field the error sits in, when the text parses as TOML at all.
+        field: Option<FieldPath>,
         message: String,
     },
     /// Well-formed but physically or geometrically invalid.
-    Invalid {
-        file: PathBuf,
-        problems: Vec<Located>,
-    },
+    Invalid { file: PathBuf, problems: Vec<Located> },
 }
 
 impl fmt::Display for ScenarioError {
@@ -67,6 +66,15 @@ impl fmt::Display for ScenarioError {
             ScenarioError::Syntax {
                 file,
                 location,
+                field: Some(field),
+                message,
+            } => {
+                write!(f, "{}{}: field `{field}`: {message}", file.display(), at(location))
+            }
+            ScenarioError::Syntax {
+                file,
+                location,
+                field: None,
                 message,
             } => {
                 write!(f, "{}{}: {message}", file.display(), at(location))

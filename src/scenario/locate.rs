@@ -46,3 +46,38 @@ pub fn line_column(source: &str, offset: usize) -> Location {
 pub fn locate(source: &str, path: &FieldPath) -> Option<Location> {
     span_of(source, path).map(|span| line_column(source, span.start))
 }
+
+/// The path of the field at byte `offset`: names the field a type error, an unknown key
+/// or a missing key sits in. Table spans cover only their headers, so the search takes,
+/// at each level, the last entry that starts at or before `offset`.
+pub fn path_at(source: &str, offset: usize) -> Option<FieldPath> {
+    let root = DeTable::parse(source).ok()?;
+    let mut path = FieldPath::root();
+    let mut current = DeValue::Table(root.into_inner());
+    loop {
+        let next = match &current {
+            DeValue::Table(table) => table
+                .iter()
+                .map(|(k, v)| (path.key(k.get_ref()), v, k.span().start.min(v.span().start)))
+                .filter(|entry| entry.2 <= offset)
+                .max_by_key(|entry| entry.2),
+            DeValue::Array(array) => array
+                .iter()
+                .enumerate()
+                .map(|(i, v)| (path.index(i), v, v.span().start))
+                .filter(|entry| entry.2 <= offset)
+                .max_by_key(|entry| entry.2),
+            _ => None,
+        };
+        let Some((next_path, value, entry_start)) = next else {
+            return Some(path);
+        };
+        if !matches!(value.get_ref(), DeValue::Table(_) | DeValue::Array(_)) {
+            // A scalar: the field itself if the offset is on its line, else its table.
+            let same_line = source.get(entry_start..offset).is_some_and(|text| !text.contains('\n'));
+            return Some(if same_line { next_path } else { path });
+        }
+        path = next_path;
+        current = value.get_ref().clone();
+    }
+}

@@ -77,10 +77,17 @@ pub fn load_str(file: &Path, text: String) -> Result<Loaded, ScenarioError> {
         file: file.to_path_buf(),
         text,
     };
-    let scenario: Scenario = toml::from_str(&source.text).map_err(|e| ScenarioError::Syntax {
-        file: source.file.clone(),
-        location: e.span().map(|s| locate::line_column(&source.text, s.start)),
-        message: e.message().trim_end().to_string(),
+    let scenario: Scenario = toml::from_str(&source.text).map_err(|e| {
+        let start = e.span().map(|s| s.start);
+        let field = start
+            .and_then(|at| locate::path_at(&source.text, at))
+            .filter(|p| !p.0.is_empty());
+        ScenarioError::Syntax {
+            file: source.file.clone(),
+            location: start.map(|at| locate::line_column(&source.text, at)),
+            field,
+            message: e.message().trim_end().to_string(),
+        }
     })?;
     let findings = validate::validate(&scenario);
     if !findings.errors.is_empty() {

@@ -10,6 +10,9 @@ use super::error::Problem;
 use super::path::FieldPath;
 use super::schema::{BevelStage, Body, Coupling, Member, ModelKind, PlanetaryStage, Scenario};
 
+/// More planets than any built planetary has; also bounds the model's size.
+pub const MAX_PLANETS: u32 = 64;
+
 /// Problems split by severity.
 #[derive(Debug, Default)]
 pub struct Findings {
@@ -65,12 +68,7 @@ pub fn validate(scenario: &Scenario) -> Findings {
     }
     let mut names = HashSet::new();
     if let Some(bevel) = &scenario.bevel {
-        check_name(
-            &mut f,
-            root.key("bevel").key("name"),
-            &bevel.name,
-            &mut names,
-        );
+        check_name(&mut f, root.key("bevel").key("name"), &bevel.name, &mut names);
         check_bevel(&mut f, &root.key("bevel"), bevel, scenario.model);
     }
     for (i, stage) in scenario.stages.iter().enumerate() {
@@ -78,29 +76,32 @@ pub fn validate(scenario: &Scenario) -> Findings {
         check_name(&mut f, at.key("name"), &stage.name, &mut names);
         check_stage(&mut f, &at, stage, scenario.model);
     }
+    let mut coupling_names = HashSet::new();
     for (i, coupling) in scenario.couplings.iter().enumerate() {
-        check_coupling(&mut f, &root.key("coupling").index(i), coupling);
+        let at = root.key("coupling").index(i);
+        check_name(&mut f, at.key("name"), &coupling.name, &mut coupling_names);
+        check_coupling(&mut f, &at, coupling);
     }
     f
 }
 
 /// Stage names become DOF name prefixes: they must be unique and dot-free.
 fn check_name(f: &mut Findings, path: FieldPath, name: &str, seen: &mut HashSet<String>) {
-    let ok = !name.is_empty()
-        && name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    let ok = !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
     if !ok {
         f.error(
             path.clone(),
             format!("expected a name of letters, digits, '_' or '-', found {name:?}"),
         );
     }
-    if !seen.insert(name.to_string()) {
+    if ["pinion", "motor", "wheel", "coupling"].contains(&name) {
         f.error(
-            path,
-            format!("expected a unique stage name, found {name:?} twice"),
+            path.clone(),
+            format!("expected a name other than {name:?}, which names a body or a spring"),
         );
+    }
+    if !seen.insert(name.to_string()) {
+        f.error(path, format!("expected a unique name, found {name:?} twice"));
     }
 }
 
@@ -111,23 +112,12 @@ fn check_bevel(f: &mut Findings, at: &FieldPath, b: &BevelStage, model: ModelKin
             "expected no [bevel] stage in a planar model (a bevel mesh is not planar)",
         );
     }
-    for (key, teeth) in [
-        ("pinion_teeth", b.pinion_teeth),
-        ("wheel_teeth", b.wheel_teeth),
-    ] {
+    for (key, teeth) in [("pinion_teeth", b.pinion_teeth), ("wheel_teeth", b.wheel_teeth)] {
         if teeth < 5 {
-            f.error(
-                at.key(key),
-                format!("expected a tooth count >= 5, found {teeth}"),
-            );
+            f.error(at.key(key), format!("expected a tooth count >= 5, found {teeth}"));
         }
     }
-    f.angle(
-        at.key("pressure_angle_deg"),
-        b.pressure_angle_deg,
-        1.0,
-        45.0,
-    );
+    f.angle(at.key("pressure_angle_deg"), b.pressure_angle_deg, 1.0, 45.0);
     f.angle(at.key("spiral_angle_deg"), b.spiral_angle_deg, 0.0, 60.0);
     f.positive(at.key("outer_module_m"), b.outer_module_m, "a module in m");
     f.positive(at.key("face_width_m"), b.face_width_m, "a face width in m");
@@ -159,19 +149,9 @@ fn check_bevel(f: &mut Findings, at: &FieldPath, b: &BevelStage, model: ModelKin
     for (key, gear) in [("pinion", &b.pinion), ("wheel", &b.wheel)] {
         let g = at.key(key);
         f.positive(g.key("mass_kg"), gear.mass_kg, "a mass in kg");
-        f.positive(
-            g.key("inertia_kg_m2"),
-            gear.inertia_kg_m2,
-            "an inertia in kg m^2",
-        );
-        f.stiffness(
-            g.key("bearing").key("lateral_n_per_m"),
-            gear.bearing.lateral_n_per_m,
-        );
-        f.stiffness(
-            g.key("bearing").key("axial_n_per_m"),
-            gear.bearing.axial_n_per_m,
-        );
+        f.positive(g.key("inertia_kg_m2"), gear.inertia_kg_m2, "an inertia in kg m^2");
+        f.stiffness(g.key("bearing").key("lateral_n_per_m"), gear.bearing.lateral_n_per_m);
+        f.stiffness(g.key("bearing").key("axial_n_per_m"), gear.bearing.axial_n_per_m);
     }
 }
 
@@ -182,10 +162,7 @@ fn check_stage(f: &mut Findings, at: &FieldPath, s: &PlanetaryStage, model: Mode
         ("planet_teeth", s.planet_teeth),
     ] {
         if teeth < 5 {
-            f.error(
-                at.key(key),
-                format!("expected a tooth count >= 5, found {teeth}"),
-            );
+            f.error(at.key(key), format!("expected a tooth count >= 5, found {teeth}"));
         }
     }
     if s.ring_teeth <= s.sun_teeth {
@@ -209,20 +186,12 @@ fn check_stage(f: &mut Findings, at: &FieldPath, s: &PlanetaryStage, model: Mode
             ),
         );
     }
-    f.angle(
-        at.key("pressure_angle_deg"),
-        s.pressure_angle_deg,
-        1.0,
-        45.0,
-    );
+    f.angle(at.key("pressure_angle_deg"), s.pressure_angle_deg, 1.0, 45.0);
     f.angle(at.key("helix_angle_deg"), s.helix_angle_deg, 0.0, 45.0);
     if model == ModelKind::Planar && s.helix_angle_deg != 0.0 {
         f.error(
             at.key("helix_angle_deg"),
-            format!(
-                "expected 0 (spur gears) in a planar model, found {}",
-                s.helix_angle_deg
-            ),
+            format!("expected 0 (spur gears) in a planar model, found {}", s.helix_angle_deg),
         );
     }
     if let Some(m) = s.normal_module_m {
@@ -261,8 +230,11 @@ fn check_stage(f: &mut Findings, at: &FieldPath, s: &PlanetaryStage, model: Mode
 /// Planet count and positions, and whether the planets can be assembled there: a planet
 /// at angle psi fits iff (Zs + Zr) psi / 360 deg is an integer (e.g. Parker & Lin 2004).
 fn check_planets(f: &mut Findings, at: &FieldPath, s: &PlanetaryStage) {
-    if s.planets == 0 {
-        f.error(at.key("planets"), "expected at least 1 planet, found 0");
+    if s.planets == 0 || s.planets > MAX_PLANETS {
+        f.error(
+            at.key("planets"),
+            format!("expected 1 to {MAX_PLANETS} planets, found {}", s.planets),
+        );
         return;
     }
     let teeth_sum = s.sun_teeth + s.ring_teeth;
@@ -287,11 +259,7 @@ fn check_planets(f: &mut Findings, at: &FieldPath, s: &PlanetaryStage) {
             if angles.len() != s.planets as usize {
                 f.error(
                     path.clone(),
-                    format!(
-                        "expected {} angles (one per planet), found {}",
-                        s.planets,
-                        angles.len()
-                    ),
+                    format!("expected {} angles (one per planet), found {}", s.planets, angles.len()),
                 );
             }
             for (i, &psi) in angles.iter().enumerate() {
@@ -313,10 +281,7 @@ fn check_planets(f: &mut Findings, at: &FieldPath, s: &PlanetaryStage) {
                     if d.min(360.0 - d) < 1e-9 {
                         f.error(
                             path.index(i),
-                            format!(
-                                "expected distinct planet positions, found {} twice",
-                                angles[i]
-                            ),
+                            format!("expected distinct planet positions, found {} twice", angles[i]),
                         );
                     }
                 }
@@ -337,11 +302,7 @@ fn check_body(f: &mut Findings, at: &FieldPath, b: &Body, model: ModelKind) {
             at.key("tilt_inertia_over_r2_kg"),
             "expected a tilting inertia I/R^2 > 0 kg (spatial model), found none",
         ),
-        (_, Some(i)) => f.positive(
-            at.key("tilt_inertia_over_r2_kg"),
-            i,
-            "a tilting inertia I/R^2 in kg",
-        ),
+        (_, Some(i)) => f.positive(at.key("tilt_inertia_over_r2_kg"), i, "a tilting inertia I/R^2 in kg"),
         (ModelKind::Planar, None) => {}
     }
     if let Some(r) = b.radius_m {

@@ -16,8 +16,7 @@ pub fn study_file(path: &str) -> Study {
 }
 
 pub fn study_text(label: &str, text: &str) -> Study {
-    let loaded =
-        scenario::load_str(Path::new(label), text.to_string()).unwrap_or_else(|e| panic!("{e}"));
+    let loaded = scenario::load_str(Path::new(label), text.to_string()).unwrap_or_else(|e| panic!("{e}"));
     pipeline::study(loaded, &modal::Options::default()).unwrap_or_else(|e| panic!("{e}"))
 }
 
@@ -28,10 +27,7 @@ pub fn helical_stage(planets: usize, angles_deg: Option<&[f64]>, carrier_torsion
     let angles = angles_deg.map_or(String::new(), |a| {
         format!(
             "planet_angles_deg = [{}]\n",
-            a.iter()
-                .map(|x| x.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
+            a.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
         )
     });
     format!(
@@ -112,9 +108,7 @@ pub fn distinct(modal: &ModalResult, class: ModeClass) -> Vec<(f64, usize)> {
 pub fn unsplit_eigenvalues(model: &Model) -> Vec<f64> {
     let k = assemble::stiffness(model);
     let m = assemble::mass(model);
-    modal::solve::solve(k.as_ref(), m.as_ref())
-        .expect("solve")
-        .eigenvalues
+    modal::solve::solve(k.as_ref(), m.as_ref()).expect("solve").eigenvalues
 }
 
 pub fn frobenius(a: &Mat<f64>) -> f64 {

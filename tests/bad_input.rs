@@ -1,0 +1,238 @@
+//! Bad scenarios are rejected with the file, line and column, the field, and what is
+//! expected; never a panic, never a silent default. The messages are pinned here.
+
+use std::path::Path;
+
+use geardyn::modal;
+use geardyn::pipeline;
+use geardyn::scenario;
+
+const LIN_PARKER: &str = include_str!("../scenarios/lin_parker_1999_n3.toml");
+const REFERENCE: &str = include_str!("../scenarios/bucket_wheel_excavator.toml");
+
+/// The full error text for scenario `text` reported as file `bad.toml`.
+fn reject(text: &str) -> String {
+    let loaded = match scenario::load_str(Path::new("bad.toml"), text.to_string()) {
+        Ok(l) => l,
+        Err(e) => return e.to_string(),
+    };
+    match pipeline::study(loaded, &modal::Options::default()) {
+        Ok(_) => panic!("scenario accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn edited(base: &str, from: &str, to: &str) -> String {
+    assert!(base.contains(from), "fixture lacks {from:?}");
+    base.replacen(from, to, 1)
+}
+
+#[test]
+fn not_toml() {
+    let text = edited(LIN_PARKER, "planets = 3\n", "planets = 3\nfoo = [1,\n");
+    assert_eq!(
+        reject(&text),
+        "bad.toml:21:6: unexpected `=` in array, expected value, `]`"
+    );
+}
+
+#[test]
+fn wrong_type_names_the_field() {
+    let text = edited(LIN_PARKER, "mass_kg = 0.4", "mass_kg = \"heavy\"");
+    assert_eq!(
+        reject(&text),
+        "bad.toml:30:11: field `stage[0].sun.mass_kg`: invalid type: string \"heavy\", expected f64"
+    );
+}
+
+#[test]
+fn unknown_key() {
+    let text = edited(LIN_PARKER, "mass_kg = 0.4", "mas_kg = 0.4");
+    assert_eq!(
+        reject(&text),
+        "bad.toml:30:1: field `stage[0].sun.mas_kg`: unknown field `mas_kg`, expected one of `mass_kg`, \
+         `inertia_over_r2_kg`, `tilt_inertia_over_r2_kg`, `radius_m`, `bearing`"
+    );
+}
+
+#[test]
+fn missing_key() {
+    let text = edited(LIN_PARKER, "mass_kg = 0.4\n", "");
+    let e = reject(&text);
+    assert!(
+        e.starts_with("bad.toml:29:1: field `stage[0].sun`: missing field `mass_kg`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn empty_file() {
+    assert_eq!(reject(""), "bad.toml:1:1: missing field `name`");
+}
+
+#[test]
+fn non_positive_mass_and_inertia() {
+    let text = edited(LIN_PARKER, "mass_kg = 0.4", "mass_kg = -0.4");
+    let text = edited(&text, "inertia_over_r2_kg = 3.00", "inertia_over_r2_kg = 0");
+    assert_eq!(
+        reject(&text),
+        "scenario bad.toml has 2 problems:\n  \
+         bad.toml:30:11: field `stage[0].sun.mass_kg`: expected a mass in kg > 0, found -0.4\n  \
+         bad.toml:40:22: field `stage[0].ring.inertia_over_r2_kg`: expected an inertia J/R^2 in kg > 0, found 0"
+    );
+}
+
+#[test]
+fn not_a_number() {
+    let text = edited(LIN_PARKER, "mass_kg = 0.4", "mass_kg = nan");
+    assert_eq!(
+        reject(&text),
+        "scenario bad.toml has 1 problem:\n  bad.toml:30:11: field `stage[0].sun.mass_kg`: expected a mass in kg > 0, found NaN"
+    );
+}
+
+#[test]
+fn negative_stiffness() {
+    let text = edited(
+        LIN_PARKER,
+        "[stage.carrier.bearing]\nu_n_per_m = 1e8",
+        "[stage.carrier.bearing]\nu_n_per_m = -1e8",
+    );
+    assert_eq!(
+        reject(&text),
+        "scenario bad.toml has 1 problem:\n  bad.toml:52:13: field `stage[0].carrier.bearing.u_n_per_m`: \
+         expected a stiffness >= 0 (0 means no spring), found -100000000"
+    );
+}
+
+#[test]
+fn zero_planets() {
+    let text = edited(LIN_PARKER, "planets = 3", "planets = 0");
+    assert_eq!(
+        reject(&text),
+        "scenario bad.toml has 1 problem:\n  bad.toml:19:11: field `stage[0].planets`: expected 1 to 64 planets, found 0"
+    );
+}
+
+#[test]
+fn planets_that_cannot_be_assembled_equally_spaced() {
+    let text = edited(LIN_PARKER, "sun_teeth = 26", "sun_teeth = 27");
+    let text = edited(&text, "planets = 3", "planets = 4");
+    assert_eq!(
+        reject(&text),
+        "scenario bad.toml has 1 problem:\n  bad.toml:19:11: field `stage[0].planets`: 4 planets cannot be assembled \
+         equally spaced: (Zs + Zr) / N = (27 + 94) / 4 = 30.250 is not an integer; expected a planet count dividing \
+         121, or planet_angles_deg"
+    );
+}
+
+#[test]
+fn planet_at_an_angle_where_it_cannot_mesh() {
+    let text = edited(
+        LIN_PARKER,
+        "planets = 3\n",
+        "planets = 3\nplanet_angles_deg = [0.0, 120.0, 241.0]\n",
+    );
+    assert_eq!(
+        reject(&text),
+        "scenario bad.toml has 1 problem:\n  bad.toml:20:34: field `stage[0].planet_angles_deg[2]`: a planet cannot be \
+         assembled at 241 deg: (Zs + Zr) x angle / 360 = 80.3333 is not an integer; expected a multiple of 3.0000 deg"
+    );
+}
+
+#[test]
+fn unknown_body_in_a_coupling() {
+    let text = edited(
+        REFERENCE,
+        "dofs = [\"wheel.theta\", \"stage1.sun.rho_z\"]",
+        "dofs = [\"wheel.theta\", \"stage1.sunn.rho_z\"]",
+    );
+    assert_eq!(
+        reject(&text),
+        "scenario bad.toml has 1 problem:\n  bad.toml:202:24: field `coupling[0].dofs[1]`: expected the name of a DOF \
+         such as \"stage1.sun.rho_z\" or \"wheel.theta\", found \"stage1.sunn.rho_z\" (did you mean \"stage1.sun.rho_z\"?)"
+    );
+}
+
+#[test]
+fn coupling_of_a_rotation_to_a_translation() {
+    let text = edited(
+        REFERENCE,
+        "dofs = [\"wheel.z\", \"stage1.sun.w\"]",
+        "dofs = [\"wheel.theta\", \"stage1.sun.w\"]",
+    );
+    assert_eq!(
+        reject(&text),
+        "scenario bad.toml has 1 problem:\n  bad.toml:209:9: field `coupling[1].dofs[0]`: expected a translation DOF \
+         for an axial coupling, found the rotation \"wheel.theta\""
+    );
+}
+
+/// No in-plane support anywhere: the whole stage can translate, a singular model that is
+/// not a free rotation of the drive line.
+#[test]
+fn body_without_support() {
+    let mut text = LIN_PARKER.to_string();
+    for body in ["sun", "ring", "carrier"] {
+        let from = format!("[stage.{body}.bearing]\nu_n_per_m = 1e8\nv_n_per_m = 1e8");
+        text = edited(
+            &text,
+            &from,
+            &format!("[stage.{body}.bearing]\nu_n_per_m = 0\nv_n_per_m = 0"),
+        );
+    }
+    let e = reject(&text);
+    assert!(e.starts_with("scenario bad.toml has 1 problem:\n  bad.toml:"), "{e}");
+    assert!(
+        e.contains(".bearing.u_n_per_m`: expected a stiffness > 0: planetary."),
+        "{e}"
+    );
+    assert!(e.contains("moves freely"), "{e}");
+    assert!(
+        e.contains("which is not a free rotation of the drive line), so the model is singular"),
+        "{e}"
+    );
+}
+
+#[test]
+fn held_member_needs_torsional_support() {
+    let text = edited(LIN_PARKER, "rho_z_n_per_m = 1e9", "rho_z_n_per_m = 0.0");
+    assert_eq!(
+        reject(&text),
+        "scenario bad.toml has 1 problem:\n  bad.toml:45:17: field `stage[0].ring.bearing.rho_z_n_per_m`: expected a \
+         torsional support stiffness > 0 for the held member (ring), found 0"
+    );
+}
+
+#[test]
+fn helical_gears_in_a_planar_model() {
+    let text = edited(LIN_PARKER, "helix_angle_deg = 0.0", "helix_angle_deg = 15.0");
+    assert_eq!(
+        reject(&text),
+        "scenario bad.toml has 1 problem:\n  bad.toml:25:19: field `stage[0].helix_angle_deg`: expected 0 (spur gears) \
+         in a planar model, found 15"
+    );
+}
+
+#[test]
+fn unreadable_file() {
+    let e = scenario::load_file(Path::new("no/such/scenario.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("cannot read scenario no/such/scenario.toml: "), "{e}");
+}
+
+/// Garbage of every kind gives an error, never a panic.
+#[test]
+fn never_panics_on_mangled_input() {
+    let lines: Vec<&str> = REFERENCE.lines().collect();
+    for cut in (0..lines.len()).step_by(7) {
+        let mut mangled = lines.clone();
+        mangled.remove(cut);
+        let text = mangled.join("\n");
+        let _ = scenario::load_str(Path::new("bad.toml"), text.clone())
+            .map(|l| pipeline::study(l, &modal::Options::default()).map(|_| ()));
+        let truncated: String = REFERENCE.chars().take(cut * 40).collect();
+        let _ = scenario::load_str(Path::new("bad.toml"), truncated);
+    }
+}
