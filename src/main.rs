@@ -63,6 +63,10 @@ struct ModesArgs {
     /// Relative frequency difference below which modes of one family count as one multiple frequency.
     #[arg(long, default_value_t = 1e-6)]
     multiplicity_tolerance: f64,
+    /// Only the modes below this frequency [Hz], by a sparse shift-invert Lanczos solver: for
+    /// large models (thousands of DOF). Without it, all modes by a dense solve.
+    #[arg(long, value_name = "HZ")]
+    cutoff_hz: Option<f64>,
 }
 
 fn parse_range(text: &str) -> Result<(usize, usize), String> {
@@ -122,6 +126,11 @@ impl From<StudyError> for CliError {
 }
 
 fn run_modes(args: ModesArgs) -> Result<(), CliError> {
+    if let Some(f) = args.cutoff_hz.filter(|f| !(f.is_finite() && *f > 0.0)) {
+        return Err(CliError::Other(format!(
+            "--cutoff-hz: expected a frequency > 0 Hz, found {f}"
+        )));
+    }
     if !(args.stage_share > 0.5 && args.stage_share <= 1.0) {
         return Err(CliError::Other(format!(
             "--stage-share: expected a share in (0.5, 1], found {}",
@@ -135,6 +144,7 @@ fn run_modes(args: ModesArgs) -> Result<(), CliError> {
     let options = modal::Options {
         multiplicity_tolerance: args.multiplicity_tolerance,
         stage_share: args.stage_share,
+        cutoff_hz: args.cutoff_hz,
         ..Default::default()
     };
     let study = pipeline::study(loaded, &options)?;

@@ -21,7 +21,16 @@ pub enum StudyError {
     Scenario(#[from] ScenarioError),
     #[error("modal analysis failed: {0}")]
     Modal(ModalError),
+    #[error(
+        "the model has {dofs} DOF: all its modes need a dense solve of about {gib:.1} GiB; \
+         ask for the modes below a frequency instead (geardyn modes --cutoff-hz F)"
+    )]
+    TooLargeForDense { dofs: usize, gib: f64 },
 }
+
+/// Above this many DOF the dense solve of all modes is refused (memory and time grow as
+/// n^2 and n^3); the modes below a cutoff are then the way.
+pub const DENSE_LIMIT: usize = 6000;
 
 /// Builds the model of a loaded scenario.
 pub fn build_model(loaded: &Loaded) -> Result<Model, ScenarioError> {
@@ -32,7 +41,18 @@ pub fn build_model(loaded: &Loaded) -> Result<Model, ScenarioError> {
 /// the DOF that moves freely.
 pub fn study(loaded: Loaded, options: &modal::Options) -> Result<Study, StudyError> {
     let model = build_model(&loaded)?;
-    let modal = match modal::analyze(&model, options) {
+    let n = model.n_dofs();
+    if options.cutoff_hz.is_none() && n > DENSE_LIMIT {
+        return Err(StudyError::TooLargeForDense {
+            dofs: n,
+            gib: (n * n * 8 * 4) as f64 / (1u64 << 30) as f64,
+        });
+    }
+    let analysis = match options.cutoff_hz {
+        Some(cutoff) => modal::analyze_below(&model, cutoff, options),
+        None => modal::analyze(&model, options),
+    };
+    let modal = match analysis {
         Ok(m) => m,
         Err(ModalError::Unsupported { dof, share_percent }) => {
             let d = &model.dofs[dof];

@@ -183,8 +183,10 @@ fn body_without_support() {
     }
     let e = reject(&text);
     assert!(e.starts_with("scenario bad.toml has 1 problem:\n  bad.toml:"), "{e}");
+    // The stage can translate in x and in y: either direction may be named.
+    assert!(e.contains("_n_per_m`: expected a stiffness > 0: planetary."), "{e}");
     assert!(
-        e.contains(".bearing.u_n_per_m`: expected a stiffness > 0: planetary."),
+        e.contains(".bearing.u_n_per_m`") || e.contains(".bearing.v_n_per_m`"),
         "{e}"
     );
     assert!(e.contains("moves freely"), "{e}");

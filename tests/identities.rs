@@ -140,3 +140,64 @@ fn sensitivities_match_finite_differences() {
         }
     }
 }
+
+/// The dense solver itself (no symmetry split) at a few hundred DOF, where faer's
+/// divide-and-conquer stage would lose accuracy: residuals must stay at round-off.
+#[test]
+fn unsplit_dense_solve_at_round_off_on_a_larger_model() {
+    let model = geardyn::model::build(&scenario::synthetic::planetary_chain(4, 7)).unwrap();
+    let k = assemble::stiffness(&model);
+    let m = assemble::mass(&model);
+    let eig = modal::solve::solve(k.as_ref(), m.as_ref()).unwrap();
+    let n = k.nrows();
+    let phi = &eig.modes;
+    let lambda = Mat::from_fn(n, n, |i, j| if i == j { eig.eigenvalues[i] } else { 0.0 });
+    let r = frobenius(&(&k * phi - &m * phi * &lambda)) / (frobenius(&k) * frobenius(phi));
+    let o = frobenius(&(phi.transpose() * &m * phi - Mat::<f64>::identity(n, n)));
+    let neps = n as f64 * f64::EPSILON;
+    assert!(r < 10.0 * neps, "residual {:.1} n eps", r / neps);
+    assert!(o < 10.0 * neps, "orthonormality {:.1} n eps", o / neps);
+}
+
+/// The sparse shift-invert solver finds exactly the dense solver's modes below the cutoff.
+#[test]
+fn modes_below_cutoff_equal_the_dense_ones() {
+    for (scenario, cutoff) in [
+        (scenario::synthetic::planetary_chain(4, 7), 300.0),
+        (scenario::load_reference().unwrap().scenario, 200.0),
+    ] {
+        let model = geardyn::model::build(&scenario).unwrap();
+        let options = modal::Options::default();
+        let dense = modal::analyze(&model, &options).unwrap();
+        let below = modal::analyze_below(&model, cutoff, &options).unwrap();
+        let expected: Vec<f64> = dense
+            .modes
+            .iter()
+            .map(|m| m.frequency_hz)
+            .filter(|&f| f < cutoff)
+            .collect();
+        let got: Vec<f64> = below.modes.iter().map(|m| m.frequency_hz).collect();
+        assert_eq!(got.len(), expected.len(), "{got:?} vs {expected:?}");
+        for (g, e) in got.iter().zip(&expected) {
+            assert!((g - e).abs() <= 1e-7 * e.max(1.0), "{g} vs {e}");
+        }
+        assert_eq!(below.modes[0].class, geardyn::modal::ModeClass::Rigid);
+        // Classified from energies alone, the T-T pairs still come out as pairs where no
+        // two stages share a frequency (the synthetic chain's identical stages do: their
+        // degenerate T-T modes mix across stages and read as coupled).
+        if model.name.starts_with("synthetic") {
+            continue;
+        }
+        let tt = below
+            .modes
+            .iter()
+            .filter(|m| m.class == geardyn::modal::ModeClass::TranslationalTilting)
+            .count();
+        let tt_dense = dense
+            .modes
+            .iter()
+            .filter(|m| m.frequency_hz < cutoff && m.class == geardyn::modal::ModeClass::TranslationalTilting)
+            .count();
+        assert_eq!(tt, tt_dense);
+    }
+}

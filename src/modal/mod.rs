@@ -30,8 +30,11 @@ pub struct Options {
     /// planetary stage) when that stage holds at least this share of its kinetic
     /// energy; otherwise it is `coupled`.
     pub stage_share: f64,
-    /// Eigenvalues below this fraction of the largest are rigid-body modes (0 Hz).
+    /// Eigenvalues below this fraction of the model's largest k/m are rigid-body modes (0 Hz).
     pub rigid_tolerance: f64,
+    /// `Some(f)`: only the modes below f Hz, by the sparse shift-invert solver
+    /// ([`analyze_below`]); `None`: all modes, dense, symmetry split.
+    pub cutoff_hz: Option<f64>,
 }
 
 impl Default for Options {
@@ -40,6 +43,7 @@ impl Default for Options {
             multiplicity_tolerance: 1e-6,
             stage_share: 0.9,
             rigid_tolerance: 1e-10,
+            cutoff_hz: None,
         }
     }
 }
@@ -92,6 +96,8 @@ pub struct ModalResult {
 pub enum ModalError {
     #[error(transparent)]
     Solve(#[from] solve::SolveError),
+    #[error("the partial eigensolver failed: {0}")]
+    Partial(String),
     /// A 0 Hz mode that moves more than a free rotation of the drive line could.
     #[error(
         "the model is singular: a 0 Hz mode moves DOF {dof} ({share_percent:.1} % of its motion), which no spring holds"
@@ -107,21 +113,55 @@ pub fn analyze(model: &Model, options: &Options) -> Result<ModalResult, ModalErr
     let n = model.n_dofs();
     let mut found: Vec<(f64, Family, Vec<f64>)> = Vec::with_capacity(n);
     for sub in &subspaces {
-        let v = sub.basis.as_ref();
-        let k_r = v.transpose() * &k * v;
-        let m_r = v.transpose() * &m * v;
+        let v = &sub.basis;
+        let k_r = v.transpose_product(v.left_product(k.as_ref()).as_ref());
+        let m_r = v.transpose_product(v.left_product(m.as_ref()).as_ref());
         let eig = solve::solve(k_r.as_ref(), m_r.as_ref())?;
-        let phi = v * &eig.modes;
+        let phi = v.expand(eig.modes.as_ref());
         for (c, &lambda) in eig.eigenvalues.iter().enumerate() {
             found.push((lambda, sub.family, (0..n).map(|i| phi[(i, c)]).collect()));
         }
     }
+    finish(model, found, split_stages, options)
+}
+
+/// The modes below `cutoff_hz` only, by shift-invert Lanczos on the sparse problem
+/// ([`partial`]): for models too large for the dense solve. No symmetry split: modes
+/// are classified by their energies alone.
+pub fn analyze_below(model: &Model, cutoff_hz: f64, options: &Options) -> Result<ModalResult, ModalError> {
+    let triplets = assemble::stiffness_triplets(model);
+    let m_diag = model.mass_diagonal();
+    let sparse = partial::SparseModel {
+        n: model.n_dofs(),
+        k_triplets: &triplets,
+        m_diag: &m_diag,
+    };
+    let result = partial::modes_below(&sparse, cutoff_hz).map_err(|e| ModalError::Partial(e.to_string()))?;
+    let n = model.n_dofs();
+    let found = result
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .map(|(c, &lambda)| (lambda, Family::Rest, (0..n).map(|i| result.modes[(i, c)]).collect()))
+        .collect();
+    finish(model, found, Vec::new(), options)
+}
+
+/// Sorts the modes, detects rigid-body modes, computes energies, classifies.
+fn finish(
+    model: &Model,
+    mut found: Vec<(f64, Family, Vec<f64>)>,
+    split_stages: Vec<usize>,
+    options: &Options,
+) -> Result<ModalResult, ModalError> {
+    let n = model.n_dofs();
     found.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let lambda_max = found.iter().map(|f| f.0).fold(0.0, f64::max);
-    let mut modes = Vec::with_capacity(n);
+    // Rigid-body modes are recognised relative to the stiffest scale of the model.
+    let lambda_scale = found.iter().map(|f| f.0).fold(0.0, f64::max).max(max_k_over_m(model));
+    let mut modes = Vec::with_capacity(found.len());
     let shapes = Mat::from_fn(n, found.len(), |i, j| found[j].2[i]);
     for (j, (lambda, family, phi)) in found.iter().enumerate() {
-        let rigid = *lambda <= options.rigid_tolerance * lambda_max;
+        let rigid = *lambda <= options.rigid_tolerance * lambda_scale;
         let eigenvalue = if rigid { 0.0 } else { *lambda };
         let kinetic = energy::kinetic_shares(model, phi);
         if rigid {
@@ -153,6 +193,15 @@ pub fn analyze(model: &Model, options: &Options) -> Result<ModalResult, ModalErr
     })
 }
 
+/// The largest k / m of any spring on any DOF it moves: an upper scale of w^2.
+fn max_k_over_m(model: &Model) -> f64 {
+    model
+        .springs
+        .iter()
+        .flat_map(|s| s.b.iter().map(move |&(i, c)| s.stiffness * c * c / model.dofs[i].mass))
+        .fold(0.0, f64::max)
+}
+
 /// The symmetry split, with every stage whose blocks are not decoupled in K and M
 /// (relative size above 1e-10) folded back into the rest.
 fn invariant_split(model: &Model, k: MatRef<'_, f64>, m: MatRef<'_, f64>) -> (Vec<symmetry::Subspace>, Vec<usize>) {
@@ -170,11 +219,11 @@ fn first_coupled_stage(subspaces: &[symmetry::Subspace], k: MatRef<'_, f64>, m: 
     let scale = |a: MatRef<'_, f64>| energy::max_abs(a).max(f64::MIN_POSITIVE);
     let (k_scale, m_scale) = (scale(k), scale(m));
     for (a, sa) in subspaces.iter().enumerate() {
-        let kv = k * sa.basis.as_ref();
-        let mv = m * sa.basis.as_ref();
+        let kv = sa.basis.left_product(k);
+        let mv = sa.basis.left_product(m);
         for sb in subspaces.iter().skip(a + 1) {
-            let kc = sb.basis.transpose() * &kv;
-            let mc = sb.basis.transpose() * &mv;
+            let kc = sb.basis.transpose_product(kv.as_ref());
+            let mc = sb.basis.transpose_product(mv.as_ref());
             if energy::max_abs(kc.as_ref()) > 1e-10 * k_scale || energy::max_abs(mc.as_ref()) > 1e-10 * m_scale {
                 return [sa.family, sb.family].iter().find_map(|f| match f {
                     Family::TranslationalTilting { stage } | Family::Planet { stage } => Some(*stage),

@@ -1,1 +1,852 @@
-//! Placeholder: the shift-invert partial eigensolver lands here.
+//! Lowest natural modes of large, sparse, undamped structural models.
+//!
+//! # What
+//!
+//! The undamped free-vibration problem `K phi = w^2 M phi` with `K` symmetric
+//! positive semi-definite and sparse, `M` diagonal and positive. Above a few
+//! hundred degrees of freedom the dense solve (`O(n^3)`, all `n` modes) is
+//! wasteful when only the modes below some frequency matter; this module
+//! finds just those, with faer's Krylov-Schur/Lanczos partial self-adjoint
+//! eigensolver ([`faer::matrix_free::eigen::partial_self_adjoint_eigen`])
+//! applied to a shift-invert operator built on a sparse Cholesky factor.
+//!
+//! # The maths (our derivation)
+//!
+//! Let `D = M^{1/2}` (diagonal) and pick a shift `sigma < 0`. Because `K` is
+//! positive semi-definite, `K - sigma M` is positive definite even when `K`
+//! is singular (free rigid-body modes, `w = 0`), so it has a sparse Cholesky
+//! factor. Define the symmetric operator
+//!
+//! ```text
+//!     A = D (K - sigma M)^{-1} D.
+//! ```
+//!
+//! If `K phi = lambda M phi` then, with `y = D phi`,
+//! `A y = mu y` where `mu = 1 / (lambda - sigma) > 0`. The lowest `lambda`
+//! are therefore the *largest* `mu`, which is exactly what a Krylov method
+//! finds first, and they come out well separated (shift-invert). We map back
+//! with `lambda = sigma + 1/mu` and `phi = D^{-1} y`; since faer returns
+//! orthonormal `y`, the `phi` are mass-normalised (`phi^T M phi = I`).
+//! Applying `A` costs one sparse forward/backward substitution.
+//!
+//! ## Shift and tolerance
+//!
+//! faer's convergence test is an *absolute* bound on the Ritz residual
+//! `||A y - mu y||`, and its floor is about `eps * mu_max`. With rigid-body
+//! modes `mu_max = 1/|sigma|`, so a tiny shift would leave the higher wanted
+//! modes (small `mu`) poorly resolved, while a large shift bunches the
+//! wanted `mu` together and slows convergence. We therefore tie the shift to
+//! the largest wanted eigenvalue `lambda_w`: `sigma = -lambda_w / 100`, and
+//! ask for a residual of `1e-10 * mu_w` with `mu_w = 1 / (lambda_w - sigma)`,
+//! which keeps `mu_max / mu_w <= 101` (well above the floor).
+//!
+//! * [`modes_below`] knows `lambda_w` (the cutoff) and factorizes once; it
+//!   asks for a block of modes and doubles the block until one mode above
+//!   the cutoff appears (or all modes are found).
+//! * [`lowest_modes`] does not know `lambda_w`: a first pass with a tiny
+//!   shift (`-1e-6 lambda_ref`) and a residual tolerance relative to a
+//!   power-iteration estimate of `mu_max` gives accurate eigenvalues (their
+//!   error is quadratic in the residual); if the spread `mu_max / mu_w`
+//!   exceeds `1e3` the vectors may have lost digits and a second pass at the
+//!   shift above is run (a second numeric factorization).
+//!
+//! `lambda_ref` is a Gershgorin upper bound on the eigenvalues of
+//! `D^{-1} K D^{-1}`; it fixes the scale of the problem.
+//!
+//! When the Krylov subspace would be as large as the model (`n <= 64`, or a
+//! block of more than `n/2` modes), faer's implementation cannot run (it
+//! panics in that case), and the dense solve is cheap anyway: we use the
+//! dense self-adjoint eigensolver of `D^{-1} K D^{-1}` instead.
+//!
+//! # Source
+//!
+//! Shift-invert spectral transformation and symmetric form: our derivation
+//! (standard, e.g. Ericsson & Ruhe 1980). Krylov-Schur restarted Lanczos with
+//! locking: faer 0.24 (`faer::matrix_free::eigen`). Sparse Cholesky with
+//! AMD ordering: faer (`faer::sparse::linalg::cholesky`).
+
+use faer::diag::Diag;
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::linalg::evd::{ComputeEigenvectors, SelfAdjointEvdParams, self_adjoint_evd, self_adjoint_evd_scratch};
+use faer::matrix_free::LinOp;
+use faer::matrix_free::eigen::{PartialEigenParams, partial_self_adjoint_eigen, partial_self_adjoint_eigen_scratch};
+use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky};
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Col, Conj, Mat, MatMut, MatRef, Par, Side};
+
+/// A sparse structural model `K phi = w^2 M phi`.
+#[derive(Debug, Clone, Copy)]
+pub struct SparseModel<'a> {
+    /// Number of degrees of freedom.
+    pub n: usize,
+    /// `(row, col, value)` entries of the FULL symmetric stiffness matrix `K`
+    /// (both triangles present); duplicate entries are summed.
+    pub k_triplets: &'a [(usize, usize, f64)],
+    /// Diagonal of the mass matrix `M` (all entries finite and positive).
+    pub m_diag: &'a [f64],
+}
+
+/// Result of a partial modal analysis.
+#[derive(Debug, Clone)]
+pub struct PartialModes {
+    /// Eigenvalues `w^2` [rad^2/s^2], ascending.
+    pub eigenvalues: Vec<f64>,
+    /// `n x m` mode shapes, one column per eigenvalue, mass-normalised
+    /// (`phi^T M phi = I`).
+    pub modes: Mat<f64>,
+    /// Number of converged eigenpairs reported by the Krylov solver in the
+    /// final pass (equal to the number of columns of `modes` for the dense
+    /// fallback).
+    pub converged: usize,
+    /// Number of numeric sparse Cholesky factorizations performed (0 when
+    /// the dense fallback was used).
+    pub factorizations: usize,
+}
+
+/// Why a partial modal analysis failed.
+#[derive(Debug, thiserror::Error)]
+pub enum PartialError {
+    /// `K - shift M` could not be factorized: `K` is not positive
+    /// semi-definite (or is so badly scaled that it is numerically
+    /// indefinite).
+    #[error("K - ({shift:e}) M is not positive definite: is K positive semi-definite?")]
+    NotPositiveDefinite {
+        /// The shift `sigma` [rad^2/s^2] at which the factorization failed.
+        shift: f64,
+    },
+    /// The Krylov solver did not converge all wanted eigenpairs.
+    #[error("partial eigensolver converged only {got} of {wanted} eigenpairs")]
+    NoConvergence {
+        /// Eigenpairs requested.
+        wanted: usize,
+        /// Eigenpairs converged.
+        got: usize,
+    },
+    /// The model or the request is malformed.
+    #[error("bad input: {0}")]
+    BadInput(String),
+    /// faer reported a failure (out of memory, dense eigensolver failure).
+    #[error("linear algebra failure: {0}")]
+    Numerical(String),
+}
+
+/// Shift is `-lambda_w / SHIFT_RATIO`: bounds `mu_max / mu_w` by `1 + SHIFT_RATIO`.
+const SHIFT_RATIO: f64 = 100.0;
+/// Wanted residual `||A y - mu y||` relative to the smallest wanted `mu`.
+const REL_TOL: f64 = 1e-10;
+/// First-pass residual of [`lowest_modes`], relative to `mu_max`.
+const FIRST_PASS_TOL: f64 = 1e-12;
+/// Largest `mu_max / mu_w` accepted from the first pass of [`lowest_modes`].
+const MAX_SPREAD: f64 = 1e3;
+/// First-pass shift of [`lowest_modes`], relative to `lambda_ref`.
+const TINY_SHIFT: f64 = 1e-6;
+/// Smallest shift magnitude ever used, relative to `lambda_ref`.
+const MIN_SHIFT: f64 = 1e-10;
+/// Initial block size of [`modes_below`]. faer's Krylov subspace has at
+/// least 32 (after restart) to 64 vectors whatever the block, so a block of
+/// 32 costs about the same as a smaller one.
+const FIRST_BLOCK: usize = 32;
+/// faer's Krylov subspace has at least this many vectors and must be
+/// smaller than `n`.
+const MIN_KRYLOV_DIM: usize = 64;
+
+/// All modes with frequency below `cutoff_hz` (`w^2 < (2 pi cutoff_hz)^2`).
+///
+/// Asks for a block of modes and, if the largest found is still below the
+/// cutoff, doubles the block (same factorization) until one mode above the
+/// cutoff is seen or all `n` are found; returns only those below the cutoff.
+pub fn modes_below(model: &SparseModel, cutoff_hz: f64) -> Result<PartialModes, PartialError> {
+    if !cutoff_hz.is_finite() || cutoff_hz < 0.0 {
+        return Err(PartialError::BadInput(format!(
+            "cutoff frequency must be finite and non-negative, got {cutoff_hz}"
+        )));
+    }
+    let prep = Prepared::new(model)?;
+    let lambda_c = (2.0 * std::f64::consts::PI * cutoff_hz).powi(2);
+    if prep.n == 0 || lambda_c == 0.0 {
+        return Ok(PartialModes::empty(prep.n));
+    }
+    // lambda_ref bounds every eigenvalue: everything is below the cutoff.
+    if lambda_c > prep.lambda_ref || !krylov_fits(prep.n, FIRST_BLOCK) {
+        return dense_fallback(&prep, |found| found.iter().take_while(|&&l| l < lambda_c).count());
+    }
+
+    let (sigma, llt_values, factorizations) =
+        prep.factorize_retrying(-(lambda_c / SHIFT_RATIO).max(MIN_SHIFT * prep.lambda_ref))?;
+    let op = prep.operator(&llt_values);
+    let tol = REL_TOL / (lambda_c - sigma);
+
+    let mut block = FIRST_BLOCK;
+    loop {
+        if !krylov_fits(prep.n, block) {
+            return dense_fallback(&prep, |found| found.iter().take_while(|&&l| l < lambda_c).count());
+        }
+        let found = krylov(&op, block, tol, sigma)?;
+        let above = found.eigenvalues.iter().any(|&l| l >= lambda_c);
+        if above {
+            let keep = found.eigenvalues.iter().take_while(|&&l| l < lambda_c).count();
+            return Ok(found.truncate(keep, factorizations));
+        }
+        block *= 2;
+    }
+}
+
+/// The `count` lowest modes.
+pub fn lowest_modes(model: &SparseModel, count: usize) -> Result<PartialModes, PartialError> {
+    let prep = Prepared::new(model)?;
+    if count > prep.n {
+        return Err(PartialError::BadInput(format!(
+            "asked for {count} modes of a model with {} degrees of freedom",
+            prep.n
+        )));
+    }
+    if count == 0 {
+        return Ok(PartialModes::empty(prep.n));
+    }
+    if !krylov_fits(prep.n, count) {
+        return dense_fallback(&prep, |_| count);
+    }
+
+    // Pass 1: tiny shift, tolerance relative to mu_max.
+    let (sigma, values, mut factorizations) = prep.factorize_retrying(-TINY_SHIFT * prep.lambda_ref)?;
+    let op = prep.operator(&values);
+    let mu_max = power_iteration(&op, 30);
+    let first = krylov(&op, count, FIRST_PASS_TOL * mu_max, sigma)?;
+    let lambda_w = first.eigenvalues[count - 1];
+    if mu_max * (lambda_w - sigma) <= MAX_SPREAD {
+        return Ok(first.truncate(count, factorizations));
+    }
+
+    // Pass 2: shift tied to the largest wanted eigenvalue.
+    let (sigma, values, more) = prep.factorize_retrying(-(lambda_w / SHIFT_RATIO).max(MIN_SHIFT * prep.lambda_ref))?;
+    factorizations += more;
+    let op = prep.operator(&values);
+    let second = krylov(&op, count, REL_TOL / (lambda_w - sigma), sigma)?;
+    Ok(second.truncate(count, factorizations))
+}
+
+impl PartialModes {
+    fn empty(n: usize) -> Self {
+        PartialModes {
+            eigenvalues: Vec::new(),
+            modes: Mat::zeros(n, 0),
+            converged: 0,
+            factorizations: 0,
+        }
+    }
+
+    /// Keeps the first `keep` (lowest) modes.
+    fn truncate(self, keep: usize, factorizations: usize) -> Self {
+        let keep = keep.min(self.eigenvalues.len());
+        PartialModes {
+            eigenvalues: self.eigenvalues[..keep].to_vec(),
+            modes: self.modes.subcols(0, keep).to_owned(),
+            converged: self.converged,
+            factorizations,
+        }
+    }
+}
+
+/// Whether faer's Krylov solver can run for `nev` eigenpairs: its subspace
+/// (`max(64, 2 nev)` vectors) must be strictly smaller than `n`.
+fn krylov_fits(n: usize, nev: usize) -> bool {
+    n > MIN_KRYLOV_DIM.max(2 * nev)
+}
+
+/// The validated model: `K` in compressed-column form with every diagonal
+/// entry stored (so `K - sigma M` has the same pattern for every shift), its
+/// symbolic Cholesky factorization, and the mass scaling.
+struct Prepared {
+    n: usize,
+    k: SparseColMat<usize, f64>,
+    /// Position of `K[i, i]` in the value array of `k`.
+    diag_pos: Vec<usize>,
+    m: Vec<f64>,
+    /// `D = M^{1/2}`.
+    d: Vec<f64>,
+    /// Gershgorin upper bound on the eigenvalues of `D^{-1} K D^{-1}` (1 if
+    /// `K = 0`), the scale of the problem.
+    lambda_ref: f64,
+    symbolic: SymbolicCholesky<usize>,
+}
+
+impl Prepared {
+    fn new(model: &SparseModel) -> Result<Self, PartialError> {
+        let n = model.n;
+        if model.m_diag.len() != n {
+            return Err(PartialError::BadInput(format!(
+                "mass diagonal has {} entries for {n} degrees of freedom",
+                model.m_diag.len()
+            )));
+        }
+        if let Some((i, m)) = model
+            .m_diag
+            .iter()
+            .enumerate()
+            .find(|(_, m)| !(m.is_finite() && **m > 0.0))
+        {
+            return Err(PartialError::BadInput(format!(
+                "mass M[{i}] = {m} is not finite and positive"
+            )));
+        }
+        let mut triplets = Vec::with_capacity(model.k_triplets.len() + n);
+        for (t, &(i, j, v)) in model.k_triplets.iter().enumerate() {
+            if i >= n || j >= n {
+                return Err(PartialError::BadInput(format!(
+                    "stiffness entry {t} at ({i}, {j}) is outside a {n} x {n} matrix"
+                )));
+            }
+            if !v.is_finite() {
+                return Err(PartialError::BadInput(format!(
+                    "stiffness entry {t} at ({i}, {j}) is {v}"
+                )));
+            }
+            triplets.push(Triplet::new(i, j, v));
+        }
+        // Explicit (zero) diagonal: the shift always lands on a stored entry.
+        triplets.extend((0..n).map(|i| Triplet::new(i, i, 0.0)));
+        let k = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
+            .map_err(|e| PartialError::Numerical(format!("building K: {e:?}")))?;
+
+        let col_ptr = k.symbolic().col_ptr();
+        let row_idx = k.symbolic().row_idx();
+        let val = k.val();
+        let d: Vec<f64> = model.m_diag.iter().map(|m| m.sqrt()).collect();
+        let max_abs = val.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let mut diag_pos = Vec::with_capacity(n);
+        let mut lambda_ref = 0.0f64;
+        for j in 0..n {
+            let rows = &row_idx[col_ptr[j]..col_ptr[j + 1]];
+            let vals = &val[col_ptr[j]..col_ptr[j + 1]];
+            let mut row_sum = 0.0;
+            for (&i, &v) in rows.iter().zip(vals) {
+                // Symmetry: K[i, j] must equal K[j, i].
+                let other = &row_idx[col_ptr[i]..col_ptr[i + 1]];
+                let vt = match other.binary_search(&j) {
+                    Ok(p) => val[col_ptr[i] + p],
+                    Err(_) => 0.0,
+                };
+                if (v - vt).abs() > 1e-10 * max_abs {
+                    return Err(PartialError::BadInput(format!(
+                        "K is not symmetric: K[{i}, {j}] = {v}, K[{j}, {i}] = {vt}"
+                    )));
+                }
+                row_sum += v.abs() / (d[i] * d[j]);
+            }
+            lambda_ref = lambda_ref.max(row_sum);
+            match rows.binary_search(&j) {
+                Ok(p) => diag_pos.push(col_ptr[j] + p),
+                Err(_) => {
+                    return Err(PartialError::Numerical(format!(
+                        "diagonal entry {j} missing from the assembled K"
+                    )));
+                }
+            }
+        }
+        if lambda_ref == 0.0 {
+            lambda_ref = 1.0;
+        }
+        let symbolic =
+            factorize_symbolic_cholesky(k.symbolic(), Side::Lower, SymmetricOrdering::Amd, Default::default())
+                .map_err(|e| PartialError::Numerical(format!("symbolic Cholesky: {e:?}")))?;
+        Ok(Prepared {
+            n,
+            k,
+            diag_pos,
+            m: model.m_diag.to_vec(),
+            d,
+            lambda_ref,
+            symbolic,
+        })
+    }
+
+    /// Numeric Cholesky factor of `K - sigma M` (values in the layout of
+    /// `self.symbolic`).
+    fn factorize(&self, sigma: f64) -> Result<Vec<f64>, PartialError> {
+        let mut shifted = self.k.clone();
+        {
+            let val = shifted.val_mut();
+            for (i, &p) in self.diag_pos.iter().enumerate() {
+                val[p] -= sigma * self.m[i];
+            }
+        }
+        let par = Par::Seq;
+        let mut values = vec![0.0; self.symbolic.len_val()];
+        let mut mem = MemBuffer::try_new(
+            self.symbolic
+                .factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+        )
+        .map_err(|e| PartialError::Numerical(format!("Cholesky workspace: {e:?}")))?;
+        let result = self.symbolic.factorize_numeric_llt(
+            &mut values,
+            shifted.as_ref(),
+            Side::Lower,
+            LltRegularization::default(),
+            par,
+            MemStack::new(&mut mem),
+            Default::default(),
+        );
+        match result {
+            Ok(_) => Ok(values),
+            Err(_) => Err(PartialError::NotPositiveDefinite { shift: sigma }),
+        }
+    }
+
+    /// Factorizes `K - sigma M`; if that fails at a shift tiny compared with
+    /// the problem scale (rounding can make a singular `K` look slightly
+    /// indefinite), retries with a 100 times larger shift. Returns the shift
+    /// used, the factor and the number of numeric factorizations.
+    fn factorize_retrying(&self, sigma: f64) -> Result<(f64, Vec<f64>, usize), PartialError> {
+        let mut sigma = sigma;
+        let mut count = 0;
+        loop {
+            count += 1;
+            match self.factorize(sigma) {
+                Ok(values) => return Ok((sigma, values, count)),
+                Err(e) if -sigma >= 1e-4 * self.lambda_ref => return Err(e),
+                Err(_) => sigma *= 100.0,
+            }
+        }
+    }
+
+    fn operator<'a>(&'a self, llt_values: &'a [f64]) -> ShiftInvert<'a> {
+        ShiftInvert {
+            llt: LltRef::new(&self.symbolic, llt_values),
+            d: &self.d,
+        }
+    }
+}
+
+/// The symmetric shift-invert operator `A = D (K - sigma M)^{-1} D`.
+#[derive(Debug)]
+struct ShiftInvert<'a> {
+    llt: LltRef<'a, usize, f64>,
+    d: &'a [f64],
+}
+
+impl LinOp<f64> for ShiftInvert<'_> {
+    fn apply_scratch(&self, rhs_ncols: usize, par: Par) -> StackReq {
+        self.llt.symbolic().solve_in_place_scratch::<f64>(rhs_ncols, par)
+    }
+
+    fn nrows(&self) -> usize {
+        self.d.len()
+    }
+
+    fn ncols(&self) -> usize {
+        self.d.len()
+    }
+
+    fn apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, stack: &mut MemStack) {
+        let mut out = out;
+        for j in 0..rhs.ncols() {
+            for (i, &d) in self.d.iter().enumerate() {
+                out[(i, j)] = d * rhs[(i, j)];
+            }
+        }
+        self.llt.solve_in_place_with_conj(Conj::No, out.as_mut(), par, stack);
+        for j in 0..out.ncols() {
+            for (i, &d) in self.d.iter().enumerate() {
+                out[(i, j)] *= d;
+            }
+        }
+    }
+
+    fn conj_apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, stack: &mut MemStack) {
+        // Real operator: conjugation is the identity.
+        self.apply(out, rhs, par, stack)
+    }
+}
+
+/// Estimate of the largest eigenvalue of the positive definite `op` by
+/// `iters` power iterations from a fixed pseudo-random start (a lower bound,
+/// typically within a few percent).
+fn power_iteration(op: &ShiftInvert, iters: usize) -> f64 {
+    let n = op.nrows();
+    let par = Par::Seq;
+    let mut mem = MemBuffer::new(op.apply_scratch(1, par));
+    let mut x = start_vector(n);
+    let mut y = Col::<f64>::zeros(n);
+    let mut estimate = 0.0;
+    for _ in 0..iters {
+        op.apply(y.as_mat_mut(), x.as_mat(), par, MemStack::new(&mut mem));
+        estimate = y.norm_l2();
+        if !(estimate > 0.0) {
+            break;
+        }
+        x = &y * faer::Scale(1.0 / estimate);
+    }
+    estimate
+}
+
+/// A deterministic pseudo-random unit vector (splitmix64): a start vector
+/// with components along every mode, reproducible from run to run.
+fn start_vector(n: usize) -> Col<f64> {
+    let mut state: u64 = 0x2545_F491_4F6C_DD1D;
+    let mut v = Col::<f64>::from_fn(n, |_| {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    });
+    let norm = v.norm_l2();
+    v /= norm;
+    v
+}
+
+/// The `nev` largest eigenpairs of `op` (the `nev` lowest modes), mapped back
+/// to `lambda = sigma + 1/mu`, `phi = D^{-1} y`, ascending.
+fn krylov(op: &ShiftInvert, nev: usize, tol: f64, sigma: f64) -> Result<PartialModes, PartialError> {
+    let n = op.nrows();
+    let par = Par::Seq;
+    let params = PartialEigenParams::default();
+    let mut mem = MemBuffer::try_new(partial_self_adjoint_eigen_scratch(op, nev, par, params))
+        .map_err(|e| PartialError::Numerical(format!("Krylov workspace: {e:?}")))?;
+    let mut y = Mat::<f64>::zeros(n, nev);
+    let mut mu = vec![0.0; nev];
+    let v0 = start_vector(n);
+    let info = partial_self_adjoint_eigen(
+        y.as_mut(),
+        &mut mu,
+        op,
+        v0.as_ref(),
+        tol,
+        par,
+        MemStack::new(&mut mem),
+        params,
+    );
+    let got = info.n_converged_eigen;
+    if got < nev {
+        return Err(PartialError::NoConvergence { wanted: nev, got });
+    }
+    // faer sorts by |mu| descending; mu > 0 so lambda ascending. Sort anyway.
+    let mut order: Vec<usize> = (0..nev).collect();
+    order.sort_by(|&a, &b| mu[b].total_cmp(&mu[a]));
+    let eigenvalues = order.iter().map(|&j| sigma + 1.0 / mu[j]).collect();
+    let modes = Mat::from_fn(n, nev, |i, c| y[(i, order[c])] / op.d[i]);
+    Ok(PartialModes {
+        eigenvalues,
+        modes,
+        converged: got,
+        factorizations: 0,
+    })
+}
+
+/// Dense solve of `D^{-1} K D^{-1} y = lambda y` for small models or large
+/// blocks; `keep` chooses how many of the ascending eigenvalues to return.
+fn dense_fallback(prep: &Prepared, keep: impl FnOnce(&[f64]) -> usize) -> Result<PartialModes, PartialError> {
+    let n = prep.n;
+    let mut a = Mat::<f64>::zeros(n, n);
+    let col_ptr = prep.k.symbolic().col_ptr();
+    let row_idx = prep.k.symbolic().row_idx();
+    let val = prep.k.val();
+    for j in 0..n {
+        for p in col_ptr[j]..col_ptr[j + 1] {
+            let i = row_idx[p];
+            a[(i, j)] = val[p] / (prep.d[i] * prep.d[j]);
+        }
+    }
+    // faer's default (divide-and-conquer) tridiagonal stage loses accuracy
+    // on chain-like matrices (residual ~5e-9 ||A|| at n = 300, where LAPACK
+    // and faer's QR algorithm reach ~1e-14): force the QR algorithm.
+    let mut params: SelfAdjointEvdParams = faer::Auto::<f64>::auto();
+    params.recursion_threshold = usize::MAX;
+    let par = Par::Seq;
+    let mut s = Diag::<f64>::zeros(n);
+    let mut u = Mat::<f64>::zeros(n, n);
+    let mut mem = MemBuffer::try_new(self_adjoint_evd_scratch::<f64>(
+        n,
+        ComputeEigenvectors::Yes,
+        par,
+        params.into(),
+    ))
+    .map_err(|e| PartialError::Numerical(format!("dense eigensolver workspace: {e:?}")))?;
+    self_adjoint_evd(
+        a.as_ref(),
+        s.as_mut(),
+        Some(u.as_mut()),
+        par,
+        MemStack::new(&mut mem),
+        params.into(),
+    )
+    .map_err(|e| PartialError::Numerical(format!("dense eigensolver: {e:?}")))?;
+    let s = s.column_vector();
+    let all: Vec<f64> = (0..n).map(|i| s[i]).collect();
+    let m = keep(&all).min(n);
+    Ok(PartialModes {
+        eigenvalues: all[..m].to_vec(),
+        modes: Mat::from_fn(n, m, |i, j| u[(i, j)] / prep.d[i]),
+        converged: m,
+        factorizations: 0,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// splitmix64 uniform in [0, 1).
+    fn rng(state: &mut u64) -> f64 {
+        *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = *state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Adds a spring of stiffness `k` between DOFs `a` and `b` (or to ground
+    /// when `b` is `None`).
+    fn spring(t: &mut Vec<(usize, usize, f64)>, a: usize, b: Option<usize>, k: f64) {
+        t.push((a, a, k));
+        if let Some(b) = b {
+            t.push((b, b, k));
+            t.push((a, b, -k));
+            t.push((b, a, -k));
+        }
+    }
+
+    /// Masses on random springs: a chain plus random longer-range springs
+    /// (a grid-like pattern), free: exactly one rigid-body mode.
+    fn free_chain(n: usize, seed: u64) -> (Vec<(usize, usize, f64)>, Vec<f64>) {
+        let mut s = seed;
+        let mut t = Vec::new();
+        for i in 0..n - 1 {
+            spring(&mut t, i, Some(i + 1), 1e6 * (0.5 + rng(&mut s)));
+        }
+        for i in 0..n {
+            let j = i + 10 + (rng(&mut s) * 10.0) as usize;
+            if j < n && rng(&mut s) < 0.3 {
+                spring(&mut t, i, Some(j), 2e5 * rng(&mut s));
+            }
+        }
+        let m = (0..n).map(|_| 0.5 + 2.0 * rng(&mut s)).collect();
+        (t, m)
+    }
+
+    /// Reference: dense eigenpairs of `D^{-1} K D^{-1}`.
+    fn dense_reference(model: &SparseModel) -> (Vec<f64>, Mat<f64>) {
+        let prep = Prepared::new(model).unwrap();
+        let all = dense_fallback(&prep, |l| l.len()).unwrap();
+        (all.eigenvalues, all.modes)
+    }
+
+    fn dense_k(model: &SparseModel) -> Mat<f64> {
+        let mut k = Mat::<f64>::zeros(model.n, model.n);
+        for &(i, j, v) in model.k_triplets {
+            k[(i, j)] += v;
+        }
+        k
+    }
+
+    /// Eigenvalues to 1e-8 relative (rigid modes: absolute, on the problem
+    /// scale), residual, mass orthonormality.
+    fn check(model: &SparseModel, found: &PartialModes, reference: &[f64]) {
+        let n = model.n;
+        let scale = reference[n - 1];
+        let k = dense_k(model);
+        for (j, (&l, &r)) in found.eigenvalues.iter().zip(reference).enumerate() {
+            assert!(
+                (l - r).abs() <= 1e-8 * r.abs() + 1e-12 * scale,
+                "eigenvalue {j}: {l} vs dense {r}"
+            );
+            let phi = found.modes.col(j);
+            let kphi = &k * phi;
+            let res = (0..n)
+                .map(|i| ((kphi[i] - l * model.m_diag[i] * phi[i]) / model.m_diag[i].sqrt()).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            assert!(res <= 1e-9 * scale, "residual {j}: {res:e} (scale {scale:e})");
+        }
+        let m = found.modes.ncols();
+        for a in 0..m {
+            for b in 0..m {
+                let dot: f64 = (0..n)
+                    .map(|i| found.modes[(i, a)] * model.m_diag[i] * found.modes[(i, b)])
+                    .sum();
+                let want = if a == b { 1.0 } else { 0.0 };
+                assert!((dot - want).abs() < 1e-9, "phi^T M phi [{a},{b}] = {dot}");
+            }
+        }
+    }
+
+    #[test]
+    fn lowest_modes_match_dense_solve() {
+        let n = 300;
+        let (t, m) = free_chain(n, 7);
+        let model = SparseModel {
+            n,
+            k_triplets: &t,
+            m_diag: &m,
+        };
+        let (reference, _) = dense_reference(&model);
+        assert!(reference[0].abs() < 1e-9 * reference[n - 1], "one rigid mode");
+        assert!(reference[1] > 1e-6 * reference[n - 1]);
+        let found = lowest_modes(&model, 20).unwrap();
+        assert_eq!(found.eigenvalues.len(), 20);
+        assert!(found.factorizations >= 1);
+        check(&model, &found, &reference);
+    }
+
+    #[test]
+    fn modes_below_grows_block_and_stops_at_cutoff() {
+        let n = 300;
+        let (t, m) = free_chain(n, 11);
+        let model = SparseModel {
+            n,
+            k_triplets: &t,
+            m_diag: &m,
+        };
+        let (reference, _) = dense_reference(&model);
+        // Cutoff between modes 40 and 41: needs blocks 32 and 64.
+        let lambda_c = (reference[39] * reference[40]).sqrt();
+        let cutoff = lambda_c.sqrt() / (2.0 * std::f64::consts::PI);
+        let found = modes_below(&model, cutoff).unwrap();
+        assert_eq!(found.eigenvalues.len(), 40);
+        assert_eq!(found.factorizations, 1);
+        check(&model, &found, &reference);
+
+        // A cutoff above half the spectrum ends in the dense fallback.
+        let lambda_c = (reference[199] * reference[200]).sqrt();
+        let found = modes_below(&model, lambda_c.sqrt() / (2.0 * std::f64::consts::PI)).unwrap();
+        assert_eq!(found.eigenvalues.len(), 200);
+        check(&model, &found, &reference);
+    }
+
+    /// A free chain of 6-DOF bodies: six exactly repeated rigid-body
+    /// eigenvalues, the hard case for a single-vector Krylov method.
+    #[test]
+    fn six_rigid_body_modes_are_all_found() {
+        let bodies = 60;
+        let n = 6 * bodies;
+        let mut s = 3;
+        let mut t = Vec::new();
+        for b in 0..bodies - 1 {
+            for dof in [0, 2, 3, 4, 5] {
+                let k = if dof < 3 { 1e7 } else { 1e4 } * (0.5 + rng(&mut s));
+                spring(&mut t, 6 * b + dof, Some(6 * (b + 1) + dof), k);
+            }
+            // Beam-like shear spring coupling y and rz through a lever arm
+            // h (bodies 2h apart): deflection u_y(b) - u_y(b+1) + h (rz(b) +
+            // rz(b+1)) vanishes for rigid rotation about z, so the six
+            // rigid-body modes survive while translation and rotation mix.
+            let h = 0.1;
+            let v = [
+                (6 * b + 1, 1.0),
+                (6 * (b + 1) + 1, -1.0),
+                (6 * b + 5, h),
+                (6 * (b + 1) + 5, h),
+            ];
+            let k = 1e7 * (0.5 + rng(&mut s));
+            for &(i, a) in &v {
+                for &(j, c) in &v {
+                    t.push((i, j, k * a * c));
+                }
+            }
+        }
+        let m: Vec<f64> = (0..n)
+            .map(|i| {
+                if i % 6 < 3 {
+                    1.0 + rng(&mut s)
+                } else {
+                    0.01 * (1.0 + rng(&mut s))
+                }
+            })
+            .collect();
+        let model = SparseModel {
+            n,
+            k_triplets: &t,
+            m_diag: &m,
+        };
+        let (reference, _) = dense_reference(&model);
+        assert!(reference[5].abs() < 1e-9 * reference[n - 1]);
+        assert!(reference[6] > 1e-9 * reference[n - 1]);
+        let found = lowest_modes(&model, 12).unwrap();
+        check(&model, &found, &reference);
+        let lambda_c = (reference[9] * reference[10]).sqrt();
+        let found = modes_below(&model, lambda_c.sqrt() / (2.0 * std::f64::consts::PI)).unwrap();
+        assert_eq!(found.eigenvalues.len(), 10);
+        check(&model, &found, &reference);
+    }
+
+    #[test]
+    fn small_models_use_the_dense_path() {
+        let n = 20;
+        let (t, m) = free_chain(n, 5);
+        let model = SparseModel {
+            n,
+            k_triplets: &t,
+            m_diag: &m,
+        };
+        let (reference, _) = dense_reference(&model);
+        let found = lowest_modes(&model, 5).unwrap();
+        assert_eq!(found.factorizations, 0);
+        check(&model, &found, &reference);
+        let all = modes_below(&model, 1e12).unwrap();
+        assert_eq!(all.eigenvalues.len(), n);
+    }
+
+    #[test]
+    fn bad_input_is_an_error_not_a_panic() {
+        let (t, m) = free_chain(100, 1);
+        let ok = SparseModel {
+            n: 100,
+            k_triplets: &t,
+            m_diag: &m,
+        };
+        let bad = |model: SparseModel| {
+            assert!(matches!(lowest_modes(&model, 3), Err(PartialError::BadInput(_))));
+            assert!(matches!(modes_below(&model, 10.0), Err(PartialError::BadInput(_))));
+        };
+        bad(SparseModel { m_diag: &m[..99], ..ok });
+        let mut m2 = m.clone();
+        m2[4] = 0.0;
+        bad(SparseModel { m_diag: &m2, ..ok });
+        m2[4] = f64::NAN;
+        bad(SparseModel { m_diag: &m2, ..ok });
+        let mut t2 = t.clone();
+        t2.push((100, 0, 1.0));
+        bad(SparseModel { k_triplets: &t2, ..ok });
+        let mut t3 = t.clone();
+        t3.push((3, 3, f64::INFINITY));
+        bad(SparseModel { k_triplets: &t3, ..ok });
+        let mut t4 = t.clone();
+        t4.push((3, 40, 1e5));
+        bad(SparseModel { k_triplets: &t4, ..ok });
+        assert!(matches!(lowest_modes(&ok, 101), Err(PartialError::BadInput(_))));
+        assert!(matches!(modes_below(&ok, -1.0), Err(PartialError::BadInput(_))));
+        assert!(matches!(modes_below(&ok, f64::NAN), Err(PartialError::BadInput(_))));
+        assert_eq!(lowest_modes(&ok, 0).unwrap().eigenvalues.len(), 0);
+        assert_eq!(modes_below(&ok, 0.0).unwrap().eigenvalues.len(), 0);
+        let empty = SparseModel {
+            n: 0,
+            k_triplets: &[],
+            m_diag: &[],
+        };
+        assert_eq!(modes_below(&empty, 10.0).unwrap().eigenvalues.len(), 0);
+    }
+
+    #[test]
+    fn indefinite_stiffness_is_reported() {
+        let n = 200;
+        let (mut t, m) = free_chain(n, 9);
+        // A negative spring to ground: K has a clearly negative eigenvalue.
+        t.push((50, 50, -1e7));
+        let model = SparseModel {
+            n,
+            k_triplets: &t,
+            m_diag: &m,
+        };
+        assert!(matches!(
+            lowest_modes(&model, 5),
+            Err(PartialError::NotPositiveDefinite { .. })
+        ));
+        assert!(matches!(
+            modes_below(&model, 1.0),
+            Err(PartialError::NotPositiveDefinite { .. })
+        ));
+    }
+}

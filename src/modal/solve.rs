@@ -6,7 +6,10 @@
 //! (Phi^T M Phi = I). This is LAPACK's dsygv reduction; faer has no generalized
 //! symmetric driver, and its general QZ path is slow and fails at a few hundred DOF.
 
-use faer::{Mat, MatRef, Side};
+use faer::diag::Diag;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::evd::{ComputeEigenvectors, SelfAdjointEvdParams, self_adjoint_evd, self_adjoint_evd_scratch};
+use faer::{Mat, MatRef, Par, Side};
 
 /// Eigenvalues lambda = w^2 (rad^2/s^2, ascending) and mass-normalised modes (columns).
 #[derive(Debug, Clone)]
@@ -21,6 +24,8 @@ pub enum SolveError {
     MassNotPositive,
     #[error("the eigensolver did not converge")]
     NoConvergence,
+    #[error("not enough memory for the dense eigensolver at {0} DOF")]
+    OutOfMemory(usize),
     #[error("the matrices are not square and of equal size ({0} x {1} and {2} x {3})")]
     Shape(usize, usize, usize, usize),
 }
@@ -52,4 +57,30 @@ pub fn solve(k: MatRef<'_, f64>, m: MatRef<'_, f64>) -> Result<Eigen, SolveError
     let mut modes = evd.U().to_owned();
     l.transpose().solve_upper_triangular_in_place(modes.as_mut());
     Ok(Eigen { eigenvalues, modes })
+}
+
+/// Eigenvalues (ascending) and orthonormal eigenvectors of a symmetric matrix (lower
+/// triangle read), by faer's tridiagonal QR algorithm. faer's default divide-and-conquer
+/// stage leaves eigenvector residuals of ~1e-9 ||A|| at n = 300 and ~1e-4 at n = 2000 on
+/// chain-like gear models (LAPACK: ~1e-15); the QR algorithm reaches round-off.
+pub fn symmetric_eigen(a: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>), SolveError> {
+    let n = a.nrows();
+    let mut params: SelfAdjointEvdParams = faer::Auto::<f64>::auto();
+    params.recursion_threshold = usize::MAX;
+    let par = Par::Seq;
+    let mut s = Diag::<f64>::zeros(n);
+    let mut u = Mat::<f64>::zeros(n, n);
+    let scratch = self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, par, params.into());
+    let mut memory = MemBuffer::try_new(scratch).map_err(|_| SolveError::OutOfMemory(n))?;
+    self_adjoint_evd(
+        a,
+        s.as_mut(),
+        Some(u.as_mut()),
+        par,
+        MemStack::new(&mut memory),
+        params.into(),
+    )
+    .map_err(|_| SolveError::NoConvergence)?;
+    let s = s.column_vector();
+    Ok(((0..n).map(|i| s[i]).collect(), u))
 }

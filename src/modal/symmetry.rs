@@ -11,7 +11,7 @@
 //! The transform is orthogonal, so each subspace gets an orthonormal basis. Whether K
 //! and M really are block-diagonal in it is checked, not assumed (see `super::analyze`).
 
-use faer::Mat;
+use faer::{Mat, MatRef};
 
 use crate::model::dof::{RX, RY, RZ, U, V, W};
 use crate::model::{Model, StageKind};
@@ -33,7 +33,55 @@ pub enum Family {
 #[derive(Debug, Clone)]
 pub struct Subspace {
     pub family: Family,
-    pub basis: Mat<f64>,
+    pub basis: SparseBasis,
+}
+
+/// Orthonormal basis vectors with few non-zeros each (one DOF, or one coordinate of
+/// every planet), so that products with it cost O(n nnz), not O(n^2 d).
+#[derive(Debug, Clone)]
+pub struct SparseBasis {
+    pub n: usize,
+    pub columns: Vec<Vec<(usize, f64)>>,
+}
+
+impl SparseBasis {
+    pub fn dim(&self) -> usize {
+        self.columns.len()
+    }
+
+    /// A V (n x d) for a dense n x n A.
+    pub fn left_product(&self, a: MatRef<'_, f64>) -> Mat<f64> {
+        let mut out = Mat::zeros(a.nrows(), self.dim());
+        for (c, column) in self.columns.iter().enumerate() {
+            for &(i, v) in column {
+                for r in 0..a.nrows() {
+                    out[(r, c)] += v * a[(r, i)];
+                }
+            }
+        }
+        out
+    }
+
+    /// V^T W (d x m) for a dense n x m W.
+    pub fn transpose_product(&self, w: MatRef<'_, f64>) -> Mat<f64> {
+        Mat::from_fn(self.dim(), w.ncols(), |r, c| {
+            self.columns[r].iter().map(|&(i, v)| v * w[(i, c)]).sum()
+        })
+    }
+
+    /// V y for a dense d x m y (n x m).
+    pub fn expand(&self, y: MatRef<'_, f64>) -> Mat<f64> {
+        let mut out = Mat::zeros(self.n, y.ncols());
+        for c in 0..y.ncols() {
+            for (r, column) in self.columns.iter().enumerate() {
+                let coefficient = y[(r, c)];
+                for &(i, v) in column {
+                    out[(i, c)] += v * coefficient;
+                }
+            }
+        }
+        out
+    }
 }
 
 /// The candidate split of the model's coordinates; the subspaces' bases together form
@@ -144,12 +192,9 @@ fn planet_harmonics(dofs: &[usize]) -> Vec<(usize, Vec<(usize, f64)>)> {
     out
 }
 
-fn dense(n: usize, columns: &[Vec<(usize, f64)>]) -> Mat<f64> {
-    let mut m = Mat::zeros(n, columns.len());
-    for (c, column) in columns.iter().enumerate() {
-        for &(i, v) in column {
-            m[(i, c)] = v;
-        }
+fn dense(n: usize, columns: &[Vec<(usize, f64)>]) -> SparseBasis {
+    SparseBasis {
+        n,
+        columns: columns.to_vec(),
     }
-    m
 }

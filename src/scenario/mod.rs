@@ -7,6 +7,7 @@ pub mod error;
 pub mod locate;
 pub mod path;
 pub mod schema;
+pub mod synthetic;
 pub mod validate;
 
 use std::path::{Path, PathBuf};

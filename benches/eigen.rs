@@ -1,0 +1,250 @@
+//! Modal-analysis benchmarks required by the modal-analysis issue:
+//!
+//! 1. the 2,000-DOF dense symmetric-definite solve (diagonal `M`, so the
+//!    Cholesky reduction is a `D^{-1/2}` scaling, then faer's
+//!    `self_adjoint_eigen`, all modes), to compare with LAPACK's driver
+//!    through `scipy.linalg.eigh(K, M)` (`benches/scipy_eigh.py`, which
+//!    builds the very same matrices);
+//! 2. the partial solve `modes_below` (shift-invert sparse Cholesky + faer's
+//!    partial self-adjoint eigensolver) at 2,000 and 20,000 DOF, with a
+//!    cutoff giving 30 modes.
+//!
+//! The model is a synthetic gear-train-like lumped system: a chain of rigid
+//! bodies with 6 DOF each (x, y, z, rx, ry, rz), each on bearings to ground
+//! (all DOF but the shaft rotation rz), neighbours coupled by a shaft (6
+//! diagonal springs) and a helical gear mesh (a rank-one spring along the
+//! line of action, with the lever arm coupling translations to rotations).
+//! Leaving rz ungrounded gives one rigid-body (torsional) mode, as in a real
+//! drive train. Parameters vary from body to body through splitmix64, so the
+//! spectrum has no accidental degeneracy; `scipy_eigh.py` reproduces the
+//! generator (same random stream; only `sin`/`cos` may differ in the last
+//! bit), and both print the lowest eigenvalues so the match can be checked.
+//!
+//! After divan's table, a summary line per figure is printed (one extra run
+//! each, plus accuracy checks).
+
+use std::time::{Duration, Instant};
+
+use faer::{Mat, Side};
+use geardyn::modal::partial::{PartialModes, SparseModel, lowest_modes, modes_below};
+
+fn main() {
+    divan::main();
+    // `cargo test --benches` runs divan in test mode: skip the summary there.
+    if !std::env::args().any(|a| a == "--test") {
+        summary();
+    }
+}
+
+/// Lumped model: full symmetric `K` as triplets, diagonal `M`.
+struct Model {
+    n: usize,
+    k: Vec<(usize, usize, f64)>,
+    m: Vec<f64>,
+}
+
+impl Model {
+    fn sparse(&self) -> SparseModel<'_> {
+        SparseModel {
+            n: self.n,
+            k_triplets: &self.k,
+            m_diag: &self.m,
+        }
+    }
+
+    fn dense_k(&self) -> Mat<f64> {
+        let mut k = Mat::<f64>::zeros(self.n, self.n);
+        for &(i, j, v) in &self.k {
+            k[(i, j)] += v;
+        }
+        k
+    }
+}
+
+/// splitmix64, uniform in [0, 1) (53-bit mantissa): same stream in Python.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The gear-train-like chain with `dof` degrees of freedom (see the module
+/// doc): `ceil(dof / 6)` bodies; when `dof` is not a multiple of 6 the last
+/// body's trailing DOFs are clamped (removed). Within a body the DOFs are
+/// stored as (rz, x, y, z, rx, ry), so a clamped last body keeps its shaft
+/// rotation and the torsional rigid-body mode survives.
+/// Units: kg, kg m^2, N/m, N m/rad, m.
+fn gear_chain(dof: usize) -> Model {
+    assert!(dof >= 12);
+    let bodies = dof.div_ceil(6);
+    // Storage slot of local DOF x, y, z, rx, ry, rz.
+    let slot = |b: usize, d: usize| 6 * b + [1, 2, 3, 4, 5, 0][d];
+    let mut rng = SplitMix(0x5EED);
+    let mut k = Vec::with_capacity(bodies * 180);
+    let mut m = vec![0.0; 6 * bodies];
+    let helix = 0.35f64; // helix angle [rad], about 20 degrees
+    for b in 0..bodies {
+        let mass = 2.0 + 3.0 * rng.next();
+        let j_xy = 0.01 * (1.0 + rng.next());
+        let j_z = 0.02 * (1.0 + rng.next());
+        for (d, v) in [mass, mass, mass, j_xy, j_xy, j_z].into_iter().enumerate() {
+            m[slot(b, d)] = v;
+        }
+        // Bearings to ground: translations and tilts, not the shaft rotation.
+        let k_bearing = 1e7 * (1.0 + rng.next());
+        let k_tilt = 1e4 * (1.0 + rng.next());
+        for d in 0..5 {
+            let i = slot(b, d);
+            k.push((i, i, if d < 3 { k_bearing } else { k_tilt }));
+        }
+        if b + 1 == bodies {
+            break;
+        }
+        // Shaft / coupling to the next body: six diagonal springs.
+        let k_shaft = 5e7 * (1.0 + rng.next());
+        let k_torsion = 5e4 * (1.0 + rng.next());
+        for d in 0..6 {
+            let s = if d < 3 { k_shaft } else { k_torsion };
+            let (i, j) = (slot(b, d), slot(b + 1, d));
+            k.extend([(i, i, s), (j, j, s), (i, j, -s), (j, i, -s)]);
+        }
+        // Helical mesh: line of action nv at pitch radius r, lever c = r x nv.
+        let k_mesh = 2e8 * (1.0 + rng.next());
+        let angle = 2.0 * std::f64::consts::PI * rng.next();
+        let radius = 0.05 * (1.0 + rng.next());
+        let (sa, ca) = angle.sin_cos();
+        let (sh, ch) = helix.sin_cos();
+        let nv = [ch * ca, ch * sa, sh];
+        let c = [radius * ca * sh, radius * sa * sh, -radius * ch];
+        let v = [
+            nv[0], nv[1], nv[2], c[0], c[1], c[2], -nv[0], -nv[1], -nv[2], -c[0], -c[1], -c[2],
+        ];
+        let dofs: Vec<usize> = (0..12).map(|a| slot(b + a / 6, a % 6)).collect();
+        for (a, &va) in v.iter().enumerate() {
+            for (bb, &vb) in v.iter().enumerate() {
+                k.push((dofs[a], dofs[bb], k_mesh * va * vb));
+            }
+        }
+    }
+    k.retain(|&(i, j, _)| i < dof && j < dof);
+    m.truncate(dof);
+    Model { n: dof, k, m }
+}
+
+/// The issue's dense path: `M = D^2` diagonal, so the Cholesky reduction is
+/// `A = D^{-1} K D^{-1}`; all modes by `self_adjoint_eigen`; back-mapping
+/// `Phi = D^{-1} U` (mass-normalised). `k` is the assembled dense `K`.
+fn dense_solve(k: &Mat<f64>, m: &[f64]) -> (Vec<f64>, Mat<f64>) {
+    let n = m.len();
+    let dinv: Vec<f64> = m.iter().map(|x| 1.0 / x.sqrt()).collect();
+    let a = Mat::from_fn(n, n, |i, j| dinv[i] * k[(i, j)] * dinv[j]);
+    let evd = a.self_adjoint_eigen(Side::Lower).expect("dense eigensolver");
+    let s = evd.S().column_vector();
+    let u = evd.U();
+    let phi = Mat::from_fn(n, n, |i, j| dinv[i] * u[(i, j)]);
+    ((0..n).map(|i| s[i]).collect(), phi)
+}
+
+/// Cutoff [Hz] halfway (geometrically) between modes `count` and `count + 1`,
+/// so that `modes_below` returns exactly `count` modes.
+fn cutoff_for(model: &Model, count: usize) -> f64 {
+    let low = lowest_modes(&model.sparse(), count + 1).expect("setup: lowest modes");
+    let lambda = (low.eigenvalues[count - 1] * low.eigenvalues[count]).sqrt();
+    lambda.sqrt() / (2.0 * std::f64::consts::PI)
+}
+
+const MODES_WANTED: usize = 30;
+
+#[divan::bench(sample_count = 3, sample_size = 1)]
+fn dense_faer_all_modes_2000(bencher: divan::Bencher) {
+    let model = gear_chain(2000);
+    let k = model.dense_k();
+    bencher.bench(|| dense_solve(&k, &model.m));
+}
+
+#[divan::bench(args = [2000, 20000], sample_count = 5, sample_size = 1)]
+fn partial_modes_below(bencher: divan::Bencher, dof: usize) {
+    let model = gear_chain(dof);
+    let cutoff = cutoff_for(&model, MODES_WANTED);
+    bencher.bench(|| modes_below(&model.sparse(), cutoff).expect("modes_below"));
+}
+
+/// Largest relative residual `||D^{-1}(K phi - lambda M phi)|| / lambda_max`
+/// over the given modes (mass-normalised `phi`), using the sparse `K`.
+fn worst_residual(model: &Model, lambdas: &[f64], phi: &Mat<f64>, lambda_max: f64) -> f64 {
+    let mut worst = 0.0f64;
+    for (j, &l) in lambdas.iter().enumerate() {
+        let mut r: Vec<f64> = (0..model.n).map(|i| -l * model.m[i] * phi[(i, j)]).collect();
+        for &(i, c, v) in &model.k {
+            r[i] += v * phi[(c, j)];
+        }
+        let norm = r.iter().zip(&model.m).map(|(x, m)| x * x / m).sum::<f64>().sqrt();
+        worst = worst.max(norm / lambda_max);
+    }
+    worst
+}
+
+fn timed<T>(f: impl FnOnce() -> T) -> (T, Duration) {
+    let start = Instant::now();
+    let out = f();
+    (out, start.elapsed())
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn summary() {
+    println!("\nsummary (one extra run each):");
+    let model = gear_chain(2000);
+    let k = model.dense_k();
+    let ((lambda, phi), t_dense) = timed(|| dense_solve(&k, &model.m));
+    let lambda_max = lambda[lambda.len() - 1];
+    println!(
+        "  dense faer self_adjoint_eigen, 2000 DOF, all modes: {:.0} ms; lowest w^2 = {:.6e}, {:.6e}, {:.6e}; \
+         worst residual/lambda_max {:.1e}",
+        ms(t_dense),
+        lambda[0],
+        lambda[1],
+        lambda[2],
+        worst_residual(&model, &lambda, &phi, lambda_max),
+    );
+    for dof in [2000, 20000] {
+        let model = gear_chain(dof);
+        let cutoff = cutoff_for(&model, MODES_WANTED);
+        let (found, t): (PartialModes, _) = timed(|| modes_below(&model.sparse(), cutoff).expect("modes_below"));
+        let scale = found.eigenvalues.last().copied().unwrap_or(1.0);
+        let mut agree = String::new();
+        if dof == 2000 {
+            let worst = found
+                .eigenvalues
+                .iter()
+                .zip(&lambda)
+                .map(|(a, b)| (a - b).abs() / b.abs().max(1e-12 * lambda_max))
+                .fold(0.0f64, f64::max);
+            agree = format!("; max rel. diff vs dense faer {worst:.1e}");
+            // For comparison with `scipy_eigh.py --print-lowest 30`.
+            let list: Vec<String> = found.eigenvalues.iter().map(|l| format!("{l:.9e}")).collect();
+            println!("  modes_below w^2 (2000 DOF): {}", list.join(", "));
+        }
+        println!(
+            "  modes_below {:.1} Hz, {} DOF: {:.1} ms, {} modes, {} factorization(s), {} converged; \
+             worst residual/lambda_30 {:.1e}{}",
+            cutoff,
+            dof,
+            ms(t),
+            found.eigenvalues.len(),
+            found.factorizations,
+            found.converged,
+            worst_residual(&model, &found.eigenvalues, &found.modes, scale),
+            agree,
+        );
+    }
+}

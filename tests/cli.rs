@@ -1,0 +1,120 @@
+//! The `geardyn` binary at its process boundary: exit codes, what it prints, the files it
+//! writes. The printing itself is tested in process through the library.
+
+use std::process::Command;
+
+fn geardyn(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_geardyn"))
+        .args(args)
+        .output()
+        .expect("run geardyn")
+}
+
+#[test]
+fn modes_on_the_embedded_reference() {
+    let out = geardyn(&["modes"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.starts_with("bucket wheel excavator gearbox: 81 DOF"), "{text}");
+    assert!(text.contains("translational-tilting  stage1        2"), "{text}");
+    assert!(text.contains("rigid                  -             1  0 (1)"), "{text}");
+    let warnings = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        warnings.contains("warning: scenarios/bucket_wheel_excavator.toml (embedded):74:14"),
+        "{warnings}"
+    );
+}
+
+#[test]
+fn no_command_runs_modes_on_the_reference() {
+    let out = geardyn(&[]);
+    assert!(out.status.success());
+    assert!(String::from_utf8(out.stdout).unwrap().contains("81 DOF"));
+}
+
+#[test]
+fn json_plots_and_sensitivity() {
+    let dir = std::env::temp_dir().join(format!("geardyn-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let json = dir.join("modes.json");
+    let plots = dir.join("plots");
+    let out = geardyn(&[
+        "modes",
+        "scenarios/lin_parker_1999_n4.toml",
+        "--json",
+        json.to_str().unwrap(),
+        "--plots",
+        plots.to_str().unwrap(),
+        "--plot-modes",
+        "2-7",
+        "--sensitivity",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("Sensitivity of each frequency"), "{text}");
+    let value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let dofs = value["dofs"].as_array().unwrap();
+    assert_eq!(dofs.len(), 21);
+    assert_eq!(dofs[0], "planetary.carrier.u");
+    let springs = value["springs"].as_array().unwrap();
+    let modes = value["modes"].as_array().unwrap();
+    assert_eq!(modes.len(), 21);
+    let m = &modes[1];
+    for key in [
+        "index",
+        "frequency_hz",
+        "multiplicity",
+        "class",
+        "stage",
+        "kinetic_energy",
+        "strain_energy",
+        "dominant_motion",
+        "dominant_strain",
+    ] {
+        assert!(m.get(key).is_some(), "mode lacks {key}");
+    }
+    assert_eq!(m["kinetic_energy"].as_array().unwrap().len(), dofs.len());
+    assert_eq!(m["strain_energy"].as_array().unwrap().len(), springs.len());
+    assert!((m["frequency_hz"].as_f64().unwrap() - 727.0).abs() < 1.0);
+    assert_eq!(m["class"], "translational-tilting");
+    assert!(modes[0]["stage"].is_null(), "the rigid mode belongs to no stage");
+    let pngs: Vec<_> = std::fs::read_dir(&plots).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(pngs.len(), 2, "one kinetic and one strain figure for 6 modes");
+    for png in pngs {
+        let bytes = std::fs::read(&png).unwrap();
+        assert!(
+            bytes.len() > 10_000 && bytes.starts_with(b"\x89PNG"),
+            "{}",
+            png.display()
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_scenario_exits_2_with_the_location() {
+    let dir = std::env::temp_dir().join(format!("geardyn-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    let text = std::fs::read_to_string("scenarios/lin_parker_1999_n3.toml")
+        .unwrap()
+        .replacen("mass_kg = 0.4", "mass_kg = -1", 1);
+    std::fs::write(&path, text).unwrap();
+    let out = geardyn(&["modes", path.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("bad.toml:30:11: field `stage[0].sun.mass_kg`: expected a mass in kg > 0, found -1"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn help_teaches() {
+    let out = geardyn(&["modes", "--help"]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    for needle in ["--json", "--plots", "--sensitivity", "embedded reference"] {
+        assert!(text.contains(needle), "--help lacks {needle}: {text}");
+    }
+}
