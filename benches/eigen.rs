@@ -2,7 +2,7 @@
 //!
 //! 1. the 2,000-DOF dense symmetric-definite solve (diagonal `M`, so the
 //!    Cholesky reduction is a `D^{-1/2}` scaling, then faer's
-//!    `self_adjoint_eigen`, all modes), to compare with LAPACK's driver
+//!    tridiagonal QR eigensolver, all modes: `geardyn::modal::solve::solve`), to compare with LAPACK's driver
 //!    through `scipy.linalg.eigh(K, M)` (`benches/scipy_eigh.py`, which
 //!    builds the very same matrices);
 //! 2. the partial solve `modes_below` (shift-invert sparse Cholesky + faer's
@@ -25,7 +25,7 @@
 
 use std::time::{Duration, Instant};
 
-use faer::{Mat, Side};
+use faer::Mat;
 use geardyn::modal::partial::{PartialModes, SparseModel, lowest_modes, modes_below};
 
 fn main() {
@@ -138,18 +138,14 @@ fn gear_chain(dof: usize) -> Model {
     Model { n: dof, k, m }
 }
 
-/// The issue's dense path: `M = D^2` diagonal, so the Cholesky reduction is
-/// `A = D^{-1} K D^{-1}`; all modes by `self_adjoint_eigen`; back-mapping
-/// `Phi = D^{-1} U` (mass-normalised). `k` is the assembled dense `K`.
+/// The production dense path, `geardyn::modal::solve::solve`: Cholesky of M (here
+/// diagonal), A = L^-1 K L^-T, faer's tridiagonal QR eigensolver, Phi = L^-T U
+/// (mass-normalised). `k` is the assembled dense `K`.
 fn dense_solve(k: &Mat<f64>, m: &[f64]) -> (Vec<f64>, Mat<f64>) {
     let n = m.len();
-    let dinv: Vec<f64> = m.iter().map(|x| 1.0 / x.sqrt()).collect();
-    let a = Mat::from_fn(n, n, |i, j| dinv[i] * k[(i, j)] * dinv[j]);
-    let evd = a.self_adjoint_eigen(Side::Lower).expect("dense eigensolver");
-    let s = evd.S().column_vector();
-    let u = evd.U();
-    let phi = Mat::from_fn(n, n, |i, j| dinv[i] * u[(i, j)]);
-    ((0..n).map(|i| s[i]).collect(), phi)
+    let mass = Mat::from_fn(n, n, |i, j| if i == j { m[i] } else { 0.0 });
+    let eig = geardyn::modal::solve::solve(k.as_ref(), mass.as_ref()).expect("dense eigensolver");
+    (eig.eigenvalues, eig.modes)
 }
 
 /// Cutoff [Hz] halfway (geometrically) between modes `count` and `count + 1`,
@@ -208,7 +204,7 @@ fn summary() {
     let ((lambda, phi), t_dense) = timed(|| dense_solve(&k, &model.m));
     let lambda_max = lambda[lambda.len() - 1];
     println!(
-        "  dense faer self_adjoint_eigen, 2000 DOF, all modes: {:.0} ms; lowest w^2 = {:.6e}, {:.6e}, {:.6e}; \
+        "  dense geardyn solve (faer QR), 2000 DOF, all modes: {:.0} ms; lowest w^2 = {:.6e}, {:.6e}, {:.6e}; \
          worst residual/lambda_max {:.1e}",
         ms(t_dense),
         lambda[0],

@@ -50,19 +50,16 @@ pub fn solve(k: MatRef<'_, f64>, m: MatRef<'_, f64>) -> Result<Eigen, SolveError
     let mut a = x.transpose().to_owned();
     l.solve_lower_triangular_in_place(a.as_mut());
     let a = Mat::from_fn(n, n, |i, j| 0.5 * (a[(i, j)] + a[(j, i)]));
-    let evd = a
-        .self_adjoint_eigen(Side::Lower)
-        .map_err(|_| SolveError::NoConvergence)?;
-    let eigenvalues: Vec<f64> = (0..n).map(|i| evd.S()[i]).collect();
-    let mut modes = evd.U().to_owned();
+    let (eigenvalues, mut modes) = symmetric_eigen(a.as_ref())?;
     l.transpose().solve_upper_triangular_in_place(modes.as_mut());
     Ok(Eigen { eigenvalues, modes })
 }
 
 /// Eigenvalues (ascending) and orthonormal eigenvectors of a symmetric matrix (lower
 /// triangle read), by faer's tridiagonal QR algorithm. faer's default divide-and-conquer
-/// stage leaves eigenvector residuals of ~1e-9 ||A|| at n = 300 and ~1e-4 at n = 2000 on
-/// chain-like gear models (LAPACK: ~1e-15); the QR algorithm reaches round-off.
+/// stage is about 3x faster at 2000 DOF but leaves eigenvector residuals of ~1e-8 ||A||
+/// at n = 300 and ~2e-5 ||A|| at n = 2000 on chain-like gear models (measured; LAPACK's
+/// divide and conquer: ~1e-15); the QR algorithm reaches ~4e-14 at n = 2000.
 pub fn symmetric_eigen(a: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>), SolveError> {
     let n = a.nrows();
     let mut params: SelfAdjointEvdParams = faer::Auto::<f64>::auto();
