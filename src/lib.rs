@@ -6,6 +6,7 @@
 //! -> [`output`] (tables, JSON, plots) -> the `geardyn` binary (thin CLI).
 //! Lower layers never know about higher ones.
 
+pub mod dynamics;
 pub mod modal;
 pub mod model;
 pub mod output;

@@ -63,6 +63,9 @@ struct ModesArgs {
     /// Relative frequency difference below which modes of one family count as one multiple frequency.
     #[arg(long, default_value_t = 1e-6)]
     multiplicity_tolerance: f64,
+    /// Input (motor) speed [rpm] at which body speeds and mesh frequencies are reported.
+    #[arg(long, default_value_t = 1000.0)]
+    rpm: f64,
     /// Only the modes below this frequency [Hz], by a sparse shift-invert Lanczos solver: for
     /// large models (thousands of DOF). Without it, all modes by a dense solve.
     #[arg(long, value_name = "HZ")]
@@ -90,6 +93,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Modes(args)) => run_modes(args),
         None => run_modes(ModesArgs {
+            rpm: 1000.0,
             plot_modes: (1, 12),
             modes_per_figure: 6,
             top: 3,
@@ -161,6 +165,13 @@ fn run_modes(args: ModesArgs) -> Result<(), CliError> {
     print!("{}", report::render_class_table(model, modal));
     println!("\nDominant motion and strain per mode\n");
     print!("{}", report::render_dominant_table(model, modal));
+    match geardyn::dynamics::kinematics::Kinematics::new(model, modal) {
+        Ok(k) => {
+            println!("\nNominal kinematics\n");
+            print!("{}", report::render_kinematics(model, &k, args.rpm));
+        }
+        Err(e) => println!("\nNominal kinematics: not available ({e})"),
+    }
     if args.sensitivity {
         println!("\nSensitivity of each frequency to the stiffness parameters\n");
         print!("{}", report::render_sensitivity(model, modal, args.top));

@@ -100,3 +100,33 @@ fn warns_about_profile_shifted_tooth_counts() {
     );
     assert!(text.contains(":74:"), "line of ring_teeth in stage 1: {text}");
 }
+
+/// Nominal kinematics from the rigid-body mode against gear-train algebra: bevel ratio
+/// Z1 / Z2; planetary carrier / sun = Zs / (2 (Zs + Zp)) with the ring held (Willis, with
+/// the pitch radii the module gives); mesh frequencies Z1 n / 60 and Zs |n_s - n_c| / 60.
+#[test]
+fn kinematics_follow_the_tooth_counts() {
+    use geardyn::dynamics::kinematics::Kinematics;
+    let s = reference();
+    let k = Kinematics::new(&s.model, &s.modal).unwrap();
+    let body = |name: &str| s.model.bodies.iter().position(|b| b.name == name).unwrap();
+    let ratio = |name: &str| k.speed_ratio[body(name)].unwrap();
+    assert_eq!(s.model.bodies[k.input_body].name, "motor");
+    assert!((ratio("pinion") - 1.0).abs() < 1e-9);
+    assert!((ratio("wheel").abs() - 27.0 / 62.0).abs() < 1e-9);
+    assert!(
+        (ratio("stage1.sun") - ratio("wheel")).abs() < 1e-9,
+        "coupled: same speed"
+    );
+    let willis1 = 21.0 / (2.0 * (21.0 + 64.0));
+    assert!((ratio("stage1.carrier") / ratio("stage1.sun") - willis1).abs() < 1e-9);
+    let willis2 = 27.0 / (2.0 * (27.0 + 31.0));
+    assert!((ratio("stage2.carrier") / ratio("stage2.sun") - willis2).abs() < 1e-9);
+    assert!(ratio("stage1.ring").abs() < 1e-9);
+    let omega = 1000.0 * std::f64::consts::PI / 30.0;
+    let bevel_hz = k.mesh_hz_per_input_rad_s[0] * omega;
+    assert!((bevel_hz - 27.0 * 1000.0 / 60.0).abs() < 1e-6, "{bevel_hz}");
+    let stage1_hz = k.mesh_hz_per_input_rad_s[1] * omega;
+    let expected = 21.0 * (ratio("stage1.sun") - ratio("stage1.carrier")).abs() * 1000.0 / 60.0;
+    assert!((stage1_hz - expected).abs() < 1e-6);
+}

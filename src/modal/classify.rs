@@ -62,7 +62,7 @@ pub fn classify(
                 return (ModeClass::Coupled, None);
             }
             match &model.stages[stage].kind {
-                StageKind::Bevel => (ModeClass::Bevel, Some(stage)),
+                StageKind::Bevel(_) => (ModeClass::Bevel, Some(stage)),
                 StageKind::Planetary(_) if split_stages.contains(&stage) => (ModeClass::RotationalAxial, Some(stage)),
                 StageKind::Planetary(_) => (by_central_motion(model, stage, kinetic, options), Some(stage)),
             }

@@ -18,7 +18,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::dof::{BEVEL_NAMES, RZ, Role, U, V, W};
 use super::kinematics::{point_motion, rotation_about};
-use super::{Builder, Deflection, MeshKind, Spring, SpringGroup, StageKind};
+use super::{Bevel, Builder, Deflection, MeshKind, Spring, SpringGroup, StageKind};
 use crate::scenario::{BevelGear, BevelStage, FieldPath, Hand};
 
 /// Mean pitch radii (m) of pinion and wheel and the unit tooth normal with the contact
@@ -59,7 +59,7 @@ pub fn geometry(s: &BevelStage) -> BevelGeometry {
 
 pub fn build(b: &mut Builder, s: &BevelStage, at: &FieldPath) {
     let geo = geometry(s);
-    let stage = b.add_stage(&s.name, StageKind::Bevel);
+    let stage = b.add_stage(&s.name);
     let (a1, a2) = (geo.pinion_axis, geo.wheel_axis);
     let a3 = a1.cross(&a2);
     let pinion_frame = Matrix3::from_columns(&[a2, a3, a1]);
@@ -124,6 +124,14 @@ pub fn build(b: &mut Builder, s: &BevelStage, at: &FieldPath) {
         b: mesh,
     };
     b.add_mesh(spring, stage, MeshKind::PinionWheel);
+    let layout = Bevel {
+        motor,
+        pinion,
+        wheel,
+        pinion_teeth: s.pinion_teeth,
+        wheel_teeth: s.wheel_teeth,
+    };
+    b.set_stage_kind(stage, StageKind::Bevel(layout));
 }
 
 fn add_translations(b: &mut Builder, body: usize, gear: &BevelGear, at: &FieldPath) {

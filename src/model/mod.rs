@@ -33,8 +33,18 @@ pub struct Stage {
 
 #[derive(Debug, Clone)]
 pub enum StageKind {
-    Bevel,
+    Bevel(Bevel),
     Planetary(Planetary),
+}
+
+/// A bevel stage's layout.
+#[derive(Debug, Clone)]
+pub struct Bevel {
+    pub motor: usize,
+    pub pinion: usize,
+    pub wheel: usize,
+    pub pinion_teeth: u32,
+    pub wheel_teeth: u32,
 }
 
 /// A planetary stage's layout.
@@ -120,7 +130,8 @@ pub fn build(scenario: &Scenario) -> Result<Model, Vec<Problem>> {
 /// Accumulates bodies, DOFs and springs while stages are built.
 pub struct Builder<'a> {
     pub scenario: &'a Scenario,
-    pub stages: Vec<Stage>,
+    /// Stages with their kind, set once their bodies exist.
+    pub stages: Vec<(String, Vec<usize>, Option<StageKind>)>,
     pub bodies: Vec<Body>,
     pub dofs: Vec<Dof>,
     /// Supports, shafts and couplings.
@@ -145,14 +156,14 @@ impl<'a> Builder<'a> {
         }
     }
 
-    /// Starts a stage; returns its index.
-    pub fn add_stage(&mut self, name: &str, kind: StageKind) -> usize {
-        self.stages.push(Stage {
-            name: name.to_string(),
-            kind,
-            bodies: Vec::new(),
-        });
+    /// Starts a stage; returns its index. Its kind is set by [`Builder::set_stage_kind`].
+    pub fn add_stage(&mut self, name: &str) -> usize {
+        self.stages.push((name.to_string(), Vec::new(), None));
         self.stages.len() - 1
+    }
+
+    pub fn set_stage_kind(&mut self, stage: usize, kind: StageKind) {
+        self.stages[stage].2 = Some(kind);
     }
 
     /// Adds a body without coordinates; see [`Builder::add_dof`].
@@ -175,7 +186,7 @@ impl<'a> Builder<'a> {
             dofs: [None; 6],
         });
         let index = self.bodies.len() - 1;
-        self.stages[stage].bodies.push(index);
+        self.stages[stage].1.push(index);
         index
     }
 
@@ -249,10 +260,19 @@ impl<'a> Builder<'a> {
             });
             springs.push(spring);
         }
+        let stages = self
+            .stages
+            .into_iter()
+            .map(|(name, bodies, kind)| Stage {
+                name,
+                bodies,
+                kind: kind.expect("every stage builder sets its kind"),
+            })
+            .collect();
         Ok(Model {
             name: self.scenario.name.clone(),
             kind: self.scenario.model,
-            stages: self.stages,
+            stages,
             bodies: self.bodies,
             dofs: self.dofs,
             springs,

@@ -92,7 +92,7 @@ pub fn build(b: &mut Builder, s: &PlanetaryStage, at: &FieldPath) {
         .iter()
         .enumerate()
         .all(|(i, &psi)| (psi - 2.0 * std::f64::consts::PI * i as f64 / n as f64).abs() < 1e-9);
-    let stage = b.add_stage(&s.name, StageKind::Bevel);
+    let stage = b.add_stage(&s.name);
 
     let identity = Matrix3::identity();
     let zero = Vector3::zeros();
@@ -157,17 +157,20 @@ pub fn build(b: &mut Builder, s: &PlanetaryStage, at: &FieldPath) {
     for (spring, kind) in ring_meshes.into_iter().chain(sun_meshes) {
         b.add_mesh(spring, stage, kind);
     }
-    b.stages[stage].kind = StageKind::Planetary(Planetary {
-        carrier,
-        ring,
-        sun,
-        planets,
-        planet_angles_rad: angles,
-        equally_spaced,
-        sun_teeth: s.sun_teeth,
-        ring_teeth: s.ring_teeth,
-        planet_teeth: s.planet_teeth,
-    });
+    b.set_stage_kind(
+        stage,
+        StageKind::Planetary(Planetary {
+            carrier,
+            ring,
+            sun,
+            planets,
+            planet_angles_rad: angles,
+            equally_spaced,
+            sun_teeth: s.sun_teeth,
+            ring_teeth: s.ring_teeth,
+            planet_teeth: s.planet_teeth,
+        }),
+    );
 }
 
 /// Planet `i` (0-based) at angle `psi`, with coordinates in its radial (x), tangential

@@ -50,7 +50,7 @@ pub fn publication_layout(model: &Model) -> Layout {
     };
     for stage in &model.stages {
         match &stage.kind {
-            StageKind::Bevel => {
+            StageKind::Bevel(_) => {
                 for axis in &BEVEL_NAMES[..3] {
                     push(
                         format!("pinion.bearing.{axis}"),

@@ -163,3 +163,26 @@ pub fn render_sensitivity(model: &Model, modal: &ModalResult, top: usize) -> Str
     }
     out
 }
+
+/// Body speeds and mesh frequencies at input speed `input_rpm`.
+pub fn render_kinematics(
+    model: &Model,
+    kinematics: &crate::dynamics::kinematics::Kinematics,
+    input_rpm: f64,
+) -> String {
+    let mut out = String::new();
+    let omega = input_rpm * std::f64::consts::PI / 30.0;
+    let input = &model.bodies[kinematics.input_body].name;
+    let _ = writeln!(out, "input: {input} at {input_rpm} rpm");
+    let _ = writeln!(out, "{:<18} {:>12} {:>12}", "body", "speed [rpm]", "ratio");
+    for (body, ratio) in model.bodies.iter().zip(&kinematics.speed_ratio) {
+        if let Some(r) = ratio {
+            let _ = writeln!(out, "{:<18} {:>12.2} {:>12.5}", body.name, r * input_rpm, r);
+        }
+    }
+    let _ = writeln!(out, "{:<28} {:>14}", "mesh", "frequency [Hz]");
+    for (mesh, f) in model.meshes.iter().zip(&kinematics.mesh_hz_per_input_rad_s) {
+        let _ = writeln!(out, "{:<28} {:>14.2}", model.springs[mesh.spring].name, f * omega);
+    }
+    out
+}

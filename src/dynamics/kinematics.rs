@@ -1,0 +1,97 @@
+//! Nominal kinematics: every body's speed and every mesh's frequency for a given input
+//! speed, from the drive line's rigid-body mode.
+//!
+//! The free rotation of the drive line (the 0 Hz mode of the mean-stiffness model) strains
+//! no spring, so its shape is the nominal motion: speed ratios follow from it for any
+//! arrangement of stages and couplings, with no separate gear-train algebra (derived
+//! here; for a planetary stage it reproduces Willis' ratio Zs / (Zs + Zr) with the ring
+//! held). Mesh frequencies: bevel f = Z1 w_pinion / 2 pi; planetary f = Zs |w_sun - w_carrier| / 2 pi
+//! (sun teeth passing relative to the carrier). The mesh angle (teeth passed) is the
+//! integral of the mesh frequency, so run-ups get it right.
+
+use crate::modal::{ModalResult, ModeClass};
+use crate::model::{MeshKind, Model, Role, StageKind};
+
+/// Speeds per unit input speed.
+#[derive(Debug, Clone)]
+pub struct Kinematics {
+    /// Body whose speed is the input (the motor, or the first stage's sun).
+    pub input_body: usize,
+    /// Angular speed of each body about its own axis per unit input speed (rad/s per rad/s);
+    /// `None` where the body has no rotation coordinate or an unknown radius.
+    pub speed_ratio: Vec<Option<f64>>,
+    /// Mesh frequency per unit input speed (Hz per rad/s), one per `model.meshes` entry.
+    pub mesh_hz_per_input_rad_s: Vec<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum KinematicsError {
+    #[error("the model has no rigid-body mode: nothing turns freely, so there is no nominal motion")]
+    NoDriveRotation,
+    #[error("the model has {0} rigid-body modes: the drive line is not one chain (a stage is not coupled)")]
+    SeveralDriveRotations(usize),
+    #[error("body {0} needs a radius (radius_m or its stage's normal_module_m) to turn its rho_z into a speed")]
+    NoRadius(String),
+}
+
+impl Kinematics {
+    pub fn new(model: &Model, modal: &ModalResult) -> Result<Self, KinematicsError> {
+        let rigid: Vec<usize> = (0..modal.modes.len())
+            .filter(|&j| modal.modes[j].class == ModeClass::Rigid)
+            .collect();
+        let column = match rigid.as_slice() {
+            [] => return Err(KinematicsError::NoDriveRotation),
+            [one] => *one,
+            many => return Err(KinematicsError::SeveralDriveRotations(many.len())),
+        };
+        let input_body = input_body(model);
+        let angular = |body: usize| -> Option<f64> {
+            let b = &model.bodies[body];
+            let dof = b.dofs[crate::model::dof::RZ]?;
+            let is_rho = !matches!(b.role, Role::Motor | Role::Pinion | Role::Wheel);
+            if is_rho && b.rho_radius_m.is_none() {
+                return None;
+            }
+            Some(modal.shapes[(dof, column)] * b.angle_per_coordinate())
+        };
+        let reference =
+            angular(input_body).ok_or_else(|| KinematicsError::NoRadius(model.bodies[input_body].name.clone()))?;
+        let speed_ratio: Vec<Option<f64>> = (0..model.bodies.len())
+            .map(|b| angular(b).map(|w| w / reference))
+            .collect();
+        let mut mesh_hz = Vec::with_capacity(model.meshes.len());
+        for mesh in &model.meshes {
+            let two_pi = 2.0 * std::f64::consts::PI;
+            let f = match (&model.stages[mesh.stage].kind, mesh.kind) {
+                (StageKind::Bevel(bevel), MeshKind::PinionWheel) => {
+                    f64::from(bevel.pinion_teeth) * ratio(&speed_ratio, model, bevel.pinion)?.abs() / two_pi
+                }
+                (StageKind::Planetary(p), _) => {
+                    let relative = ratio(&speed_ratio, model, p.sun)? - ratio(&speed_ratio, model, p.carrier)?;
+                    f64::from(p.sun_teeth) * relative.abs() / two_pi
+                }
+                _ => 0.0,
+            };
+            mesh_hz.push(f);
+        }
+        Ok(Self {
+            input_body,
+            speed_ratio,
+            mesh_hz_per_input_rad_s: mesh_hz,
+        })
+    }
+}
+
+fn ratio(speed_ratio: &[Option<f64>], model: &Model, body: usize) -> Result<f64, KinematicsError> {
+    speed_ratio[body].ok_or_else(|| KinematicsError::NoRadius(model.bodies[body].name.clone()))
+}
+
+/// The motor if there is one, else the sun of the first planetary stage.
+pub fn input_body(model: &Model) -> usize {
+    model
+        .bodies
+        .iter()
+        .position(|b| b.role == Role::Motor)
+        .or_else(|| model.bodies.iter().position(|b| b.role == Role::Sun))
+        .unwrap_or(0)
+}
