@@ -1,4 +1,8 @@
 //! Time-domain dynamics of the full equation M q'' + C q' + [Kp + Ke(t)] q = F(t):
 //! nominal kinematics, time-varying mesh stiffness, excitation, damping, integrators.
 
+pub mod drive;
+pub mod generalized_alpha;
 pub mod kinematics;
+pub mod mesh_stiffness;
+pub mod system;

@@ -1,0 +1,120 @@
+//! The drive of a run: the input speed profile, each mesh's stiffness law, and the
+//! modal force. Implements [`Drive`] for the integrators.
+//!
+//! Mesh m's angle in cycles is x_m(t) = r_m theta(t), with theta the input angle (rad)
+//! and r_m = mesh frequency per unit input speed ([`super::kinematics`]) x 2 pi / 2 pi
+//! = cycles per input radian; so run-ups sweep the mesh frequency correctly.
+
+use super::generalized_alpha::Drive;
+use super::mesh_stiffness::MeshStiffness;
+
+/// Input speed against time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SpeedProfile {
+    /// Constant speed (rad/s).
+    Constant { rad_s: f64 },
+    /// Linear ramp from `from_rad_s` to `to_rad_s` over `duration_s`, constant after.
+    Ramp {
+        from_rad_s: f64,
+        to_rad_s: f64,
+        duration_s: f64,
+    },
+}
+
+impl SpeedProfile {
+    pub fn speed(&self, t: f64) -> f64 {
+        match *self {
+            SpeedProfile::Constant { rad_s } => rad_s,
+            SpeedProfile::Ramp {
+                from_rad_s,
+                to_rad_s,
+                duration_s,
+            } => from_rad_s + (to_rad_s - from_rad_s) * (t / duration_s).clamp(0.0, 1.0),
+        }
+    }
+
+    /// Input angle theta(t) = integral of the speed from 0 (rad).
+    pub fn angle(&self, t: f64) -> f64 {
+        match *self {
+            SpeedProfile::Constant { rad_s } => rad_s * t,
+            SpeedProfile::Ramp {
+                from_rad_s,
+                to_rad_s,
+                duration_s,
+            } => {
+                let acc = (to_rad_s - from_rad_s) / duration_s;
+                let tr = t.min(duration_s);
+                from_rad_s * tr + 0.5 * acc * tr * tr + to_rad_s * (t - duration_s).max(0.0)
+            }
+        }
+    }
+
+    /// The time at which the input angle reaches `angle` (speeds > 0), by bisection on
+    /// the monotone angle(t) in [t_lo, t_hi].
+    pub fn time_at_angle(&self, angle: f64, t_lo: f64, t_hi: f64) -> f64 {
+        let (mut a, mut b) = (t_lo, t_hi);
+        for _ in 0..200 {
+            let mid = 0.5 * (a + b);
+            if self.angle(mid) < angle {
+                a = mid
+            } else {
+                b = mid
+            }
+            if b - a <= 1e-15 * b.abs().max(1e-300) {
+                break;
+            }
+        }
+        b
+    }
+}
+
+/// A modal force law f(t).
+pub type ForceLaw = Box<dyn Fn(f64, &mut [f64]) + Send + Sync>;
+
+/// Everything that drives the modal system.
+pub struct MeshDrive {
+    pub laws: Vec<MeshStiffness>,
+    /// Mesh cycles per radian of input angle, one per mesh.
+    pub cycles_per_input_rad: Vec<f64>,
+    pub speed: SpeedProfile,
+    pub force: ForceLaw,
+}
+
+impl MeshDrive {
+    /// Mesh angle of mesh m at time t (cycles).
+    pub fn cycles(&self, m: usize, t: f64) -> f64 {
+        self.cycles_per_input_rad[m] * self.speed.angle(t)
+    }
+}
+
+impl Drive for MeshDrive {
+    fn mesh_stiffness(&self, t: f64, out: &mut [f64]) {
+        for (m, o) in out.iter_mut().enumerate() {
+            *o = self.laws[m].at(self.cycles(m, t));
+        }
+    }
+
+    fn next_jump(&self, t: f64, until: f64) -> Option<f64> {
+        let mut best: Option<f64> = None;
+        for (m, law) in self.laws.iter().enumerate() {
+            let rate = self.cycles_per_input_rad[m];
+            if rate <= 0.0 {
+                continue;
+            }
+            // Past a jump by rounding only: search just beyond the current angle.
+            let now = self.cycles(m, t);
+            let now = now + 1e-12 * now.abs().max(1.0);
+            if let Some(x) = law.next_jump(now, self.cycles(m, until)) {
+                let tj = self.speed.time_at_angle(x / rate, t, until);
+                if tj > t && best.is_none_or(|b| tj < b) {
+                    best = Some(tj);
+                }
+            }
+        }
+        best
+    }
+
+    fn force(&self, t: f64, out: &mut [f64]) {
+        (self.force)(t, out)
+    }
+}

@@ -1,0 +1,320 @@
+//! Implicit fixed-step integration of the modal equations ([`super::system`]):
+//! the generalized-alpha method (Chung & Hulbert 1993, J. Appl. Mech. 60: eqs. 7-9 and
+//! 25-26 for alpha_m, alpha_f, beta, gamma from rho_inf), with Newmark's average
+//! acceleration rule (beta = 1/4, gamma = 1/2, alpha_m = alpha_f = 0) as a special case.
+//!
+//! Each step solves S a = r with S = (1 - a_m) I + (1 - a_f)(gamma h C + beta h^2 K),
+//! which is diagonal plus B diag(w) B^T: by the Woodbury identity
+//! S^-1 r = D^-1 r - D^-1 B (I + W G)^-1 W B^T D^-1 r, G = B^T D^-1 B (m x m, kept while
+//! h is), so a step costs O(n m + m^3) for n modes and m meshes.
+//!
+//! Jumps: a rectangular-wave stiffness switches inside a step, which makes a fixed-step
+//! method first order. Steps are cut to land on every switching instant; the stiffness
+//! is constant within each step, and after a jump the acceleration is recomputed from
+//! equilibrium with the new stiffness, so the method keeps its order (our derivation of
+//! the standard event-landing idea).
+
+use super::system::ModalSystem;
+
+/// Method parameters (values, not code).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Parameters {
+    pub alpha_m: f64,
+    pub alpha_f: f64,
+    pub beta: f64,
+    pub gamma: f64,
+}
+
+impl Parameters {
+    /// Newmark average acceleration (trapezoidal rule): unconditionally stable, no
+    /// numerical damping, energy-conserving for linear systems.
+    pub fn newmark() -> Self {
+        Self {
+            alpha_m: 0.0,
+            alpha_f: 0.0,
+            beta: 0.25,
+            gamma: 0.5,
+        }
+    }
+
+    /// Generalized-alpha with spectral radius `rho_inf` in [0, 1] at infinite frequency
+    /// (Chung & Hulbert 1993, eq. 25).
+    pub fn generalized_alpha(rho_inf: f64) -> Self {
+        let r = rho_inf.clamp(0.0, 1.0);
+        let alpha_m = (2.0 * r - 1.0) / (r + 1.0);
+        let alpha_f = r / (r + 1.0);
+        let gamma = 0.5 - alpha_m + alpha_f;
+        let beta = 0.25 * (1.0 - alpha_m + alpha_f).powi(2);
+        Self {
+            alpha_m,
+            alpha_f,
+            beta,
+            gamma,
+        }
+    }
+}
+
+/// What drives the system: mesh stiffness laws and the modal force.
+pub trait Drive {
+    /// Absolute mesh stiffnesses k_m at time t (N/m).
+    fn mesh_stiffness(&self, t: f64, out: &mut [f64]);
+    /// The first time in (t, until] at which some mesh stiffness jumps.
+    fn next_jump(&self, t: f64, until: f64) -> Option<f64>;
+    /// Modal force f(t) (mesh excitation included), into `out`.
+    fn force(&self, t: f64, out: &mut [f64]);
+}
+
+/// State of the modal system.
+#[derive(Debug, Clone)]
+pub struct State {
+    pub t: f64,
+    pub y: Vec<f64>,
+    pub v: Vec<f64>,
+    pub a: Vec<f64>,
+}
+
+/// Integrator statistics.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Stats {
+    pub steps: usize,
+    /// Steps shortened to land on a stiffness jump.
+    pub landing_steps: usize,
+    pub force_evaluations: usize,
+    /// Rebuilds of the m x m capacitance G (once per distinct step size).
+    pub capacitance_builds: usize,
+}
+
+/// Workspace and method for one integration.
+pub struct Stepper<'a> {
+    sys: &'a ModalSystem,
+    p: Parameters,
+    h: f64,
+    g_h: f64,
+    g: Vec<f64>,
+    d: Vec<f64>,
+    pub stats: Stats,
+    k_step: Vec<f64>,
+    f_now: Vec<f64>,
+    f_next: Vec<f64>,
+    work: Vec<f64>,
+    defl: Vec<f64>,
+    jumped: bool,
+}
+
+impl<'a> Stepper<'a> {
+    pub fn new(sys: &'a ModalSystem, p: Parameters, h: f64) -> Self {
+        let (n, m) = (sys.n_modes(), sys.n_meshes());
+        Self {
+            sys,
+            p,
+            h,
+            g_h: f64::NAN,
+            g: vec![0.0; m * m],
+            d: vec![0.0; n],
+            stats: Stats::default(),
+            k_step: vec![0.0; m],
+            f_now: vec![0.0; n],
+            f_next: vec![0.0; n],
+            work: vec![0.0; n],
+            defl: vec![0.0; m],
+            jumped: true,
+        }
+    }
+
+    /// The state at rest (or displaced) at `t0`, with the acceleration from equilibrium.
+    pub fn initial(&mut self, drive: &dyn Drive, t0: f64, y: Vec<f64>, v: Vec<f64>) -> State {
+        let mut state = State {
+            t: t0,
+            a: vec![0.0; y.len()],
+            y,
+            v,
+        };
+        drive.mesh_stiffness(t0, &mut self.k_step);
+        self.equilibrium_acceleration(drive, &mut state);
+        state
+    }
+
+    /// a = f - C v - K y at the state's time, with the stiffness in `k_step`.
+    fn equilibrium_acceleration(&mut self, drive: &dyn Drive, s: &mut State) {
+        drive.force(s.t, &mut self.f_now);
+        self.stats.force_evaluations += 1;
+        let sys = self.sys;
+        let mut acc = self.f_now.clone();
+        for i in 0..sys.n_modes() {
+            acc[i] -= sys.damping[i] * s.v[i] + sys.omega2[i] * s.y[i];
+        }
+        let dk: Vec<f64> = self
+            .k_step
+            .iter()
+            .zip(&sys.mesh_mean)
+            .map(|(k, mean)| -(k - mean))
+            .collect();
+        sys.mesh_deflections(&s.y, &mut self.defl);
+        sys.add_mesh_term(&dk, &self.defl.clone(), &mut acc);
+        let cm: Vec<f64> = sys.mesh_damping.iter().map(|c| -c).collect();
+        sys.mesh_deflections(&s.v, &mut self.defl);
+        sys.add_mesh_term(&cm, &self.defl.clone(), &mut acc);
+        s.a = acc;
+    }
+
+    /// Advances `s` by one step of at most `h`, landing on a stiffness jump if one comes
+    /// first; returns the step taken.
+    pub fn step(&mut self, drive: &dyn Drive, s: &mut State, t_end: f64) -> f64 {
+        let target = (s.t + self.h).min(t_end);
+        let (t1, lands) = match drive.next_jump(s.t, target) {
+            Some(j) => (j, true),
+            None => (target, false),
+        };
+        let h = t1 - s.t;
+        drive.mesh_stiffness(0.5 * (s.t + t1), &mut self.k_step);
+        if self.jumped {
+            self.equilibrium_acceleration(drive, s);
+        }
+        self.advance(drive, s, h);
+        if lands && t1 < target {
+            self.stats.landing_steps += 1;
+        }
+        // The stiffness of the next step differs: its acceleration comes from equilibrium.
+        self.jumped = lands;
+        h
+    }
+
+    fn advance(&mut self, drive: &dyn Drive, s: &mut State, h: f64) {
+        let sys = self.sys;
+        let (n, m) = (sys.n_modes(), sys.n_meshes());
+        let Parameters {
+            alpha_m,
+            alpha_f,
+            beta,
+            gamma,
+        } = self.p;
+        let t1 = s.t + h;
+        drive.force(s.t, &mut self.f_now);
+        drive.force(t1, &mut self.f_next);
+        self.stats.force_evaluations += 2;
+        // Predictors at the alpha_f point: v* = (1-af)(v + h(1-g)a) + af v, y* likewise.
+        let mut v_star = vec![0.0; n];
+        let mut y_star = vec![0.0; n];
+        for i in 0..n {
+            v_star[i] = (1.0 - alpha_f) * (s.v[i] + h * (1.0 - gamma) * s.a[i]) + alpha_f * s.v[i];
+            y_star[i] = (1.0 - alpha_f) * (s.y[i] + h * s.v[i] + h * h * (0.5 - beta) * s.a[i]) + alpha_f * s.y[i];
+        }
+        // r = f_{n+1-af} - am a_n - C v* - K y*.
+        let dk: Vec<f64> = self
+            .k_step
+            .iter()
+            .zip(&sys.mesh_mean)
+            .map(|(k, mean)| k - mean)
+            .collect();
+        for i in 0..n {
+            self.work[i] = (1.0 - alpha_f) * self.f_next[i] + alpha_f * self.f_now[i]
+                - alpha_m * s.a[i]
+                - sys.damping[i] * v_star[i]
+                - sys.omega2[i] * y_star[i];
+        }
+        let mut d = vec![0.0; m];
+        sys.mesh_deflections(&v_star, &mut d);
+        let neg_c: Vec<f64> = sys.mesh_damping.iter().map(|c| -c).collect();
+        sys.add_mesh_term(&neg_c, &d, &mut self.work);
+        sys.mesh_deflections(&y_star, &mut d);
+        let neg_k: Vec<f64> = dk.iter().map(|k| -k).collect();
+        sys.add_mesh_term(&neg_k, &d, &mut self.work);
+        // S = D + B W B^T.
+        let c_f = 1.0 - alpha_f;
+        let w: Vec<f64> = (0..m)
+            .map(|j| c_f * (gamma * h * sys.mesh_damping[j] + beta * h * h * dk[j]))
+            .collect();
+        self.prepare(h);
+        let a_new = self.woodbury_solve(&w);
+        for i in 0..n {
+            s.y[i] += h * s.v[i] + h * h * ((0.5 - beta) * s.a[i] + beta * a_new[i]);
+            s.v[i] += h * ((1.0 - gamma) * s.a[i] + gamma * a_new[i]);
+        }
+        s.a = a_new;
+        s.t = t1;
+        self.stats.steps += 1;
+    }
+
+    /// D and G = B^T D^-1 B for step `h` (rebuilt only when h changes).
+    fn prepare(&mut self, h: f64) {
+        if h == self.g_h {
+            return;
+        }
+        let sys = self.sys;
+        let Parameters {
+            alpha_m,
+            alpha_f,
+            beta,
+            gamma,
+        } = self.p;
+        let (n, m) = (sys.n_modes(), sys.n_meshes());
+        for i in 0..n {
+            self.d[i] = (1.0 - alpha_m) + (1.0 - alpha_f) * (gamma * h * sys.damping[i] + beta * h * h * sys.omega2[i]);
+        }
+        for a in 0..m {
+            for b in 0..m {
+                self.g[a * m + b] = (0..n).map(|i| sys.b[(i, a)] * sys.b[(i, b)] / self.d[i]).sum();
+            }
+        }
+        self.g_h = h;
+        self.stats.capacitance_builds += 1;
+    }
+
+    /// S^-1 r for r in `work`, with S = D + B diag(w) B^T.
+    fn woodbury_solve(&mut self, w: &[f64]) -> Vec<f64> {
+        let sys = self.sys;
+        let (n, m) = (sys.n_modes(), sys.n_meshes());
+        let x0: Vec<f64> = (0..n).map(|i| self.work[i] / self.d[i]).collect();
+        if m == 0 || w.iter().all(|&x| x == 0.0) {
+            return x0;
+        }
+        let mut rhs = vec![0.0; m];
+        sys.mesh_deflections(&x0, &mut rhs);
+        rhs.iter_mut().zip(w).for_each(|(r, wm)| *r *= wm);
+        // (I + W G) z = W B^T D^-1 r.
+        let mut a = vec![0.0; m * m];
+        for i in 0..m {
+            for j in 0..m {
+                a[i * m + j] = f64::from(u8::from(i == j)) + w[i] * self.g[i * m + j];
+            }
+        }
+        let z = solve_small(&mut a, rhs, m);
+        let mut x = x0;
+        let mut correction = vec![0.0; n];
+        sys.add_mesh_term(&vec![1.0; m], &z, &mut correction);
+        for i in 0..n {
+            x[i] -= correction[i] / self.d[i];
+        }
+        x
+    }
+}
+
+/// Gaussian elimination with partial pivoting on a small dense system (row-major `a`).
+fn solve_small(a: &mut [f64], mut b: Vec<f64>, m: usize) -> Vec<f64> {
+    for col in 0..m {
+        let pivot = (col..m)
+            .max_by(|&i, &j| a[i * m + col].abs().total_cmp(&a[j * m + col].abs()))
+            .unwrap_or(col);
+        if pivot != col {
+            for k in 0..m {
+                a.swap(col * m + k, pivot * m + k);
+            }
+            b.swap(col, pivot);
+        }
+        let p = a[col * m + col];
+        for row in col + 1..m {
+            let f = a[row * m + col] / p;
+            if f != 0.0 {
+                for k in col..m {
+                    a[row * m + k] -= f * a[col * m + k];
+                }
+                b[row] -= f * b[col];
+            }
+        }
+    }
+    for col in (0..m).rev() {
+        let s: f64 = (col + 1..m).map(|k| a[col * m + k] * b[k]).sum();
+        b[col] = (b[col] - s) / a[col * m + col];
+    }
+    b
+}

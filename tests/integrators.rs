@@ -1,0 +1,173 @@
+//! The implicit integrators on systems with known answers: one mesh, one DOF.
+//! Analytic free and forced responses, energy conservation over 1000 periods, measured
+//! convergence order (also through stiffness jumps), the first Mathieu instability zone.
+
+use std::f64::consts::PI;
+
+use faer::Mat;
+use geardyn::dynamics::drive::{MeshDrive, SpeedProfile};
+use geardyn::dynamics::generalized_alpha::{Parameters, State, Stepper};
+use geardyn::dynamics::mesh_stiffness::{MeshStiffness, Shape};
+use geardyn::dynamics::system::ModalSystem;
+
+/// One unit mass on one mesh spring of mean stiffness k: w^2 = k, b = 1.
+fn one_dof(k: f64, c: f64) -> ModalSystem {
+    ModalSystem {
+        omega2: vec![k],
+        damping: vec![c],
+        b: Mat::from_fn(1, 1, |_, _| 1.0),
+        mesh_mean: vec![k],
+        mesh_damping: vec![0.0],
+        shapes: Mat::from_fn(1, 1, |_, _| 1.0),
+        modes: vec![0],
+    }
+}
+
+/// Mesh with the given shape, one cycle per input radian, input at `rad_s`.
+fn drive(k: f64, shape: Shape, rad_s: f64, force: impl Fn(f64) -> f64 + Send + Sync + 'static) -> MeshDrive {
+    MeshDrive {
+        laws: vec![MeshStiffness {
+            mean_n_per_m: k,
+            shape,
+            phase_cycles: 0.0,
+        }],
+        cycles_per_input_rad: vec![1.0],
+        speed: SpeedProfile::Constant { rad_s },
+        force: Box::new(move |t, out| out[0] = force(t)),
+    }
+}
+
+fn run<'a>(sys: &'a ModalSystem, d: &MeshDrive, p: Parameters, h: f64, y0: f64, t_end: f64) -> (State, Stepper<'a>) {
+    let mut stepper = Stepper::new(sys, p, h);
+    let mut s = stepper.initial(d, 0.0, vec![y0], vec![0.0]);
+    while s.t < t_end - 1e-12 * t_end {
+        stepper.step(d, &mut s, t_end);
+    }
+    (s, stepper)
+}
+
+#[test]
+fn free_vibration_matches_the_analytic_solution() {
+    let (w, zeta) = (2.0 * PI * 50.0, 0.05);
+    let sys = one_dof(w * w, 2.0 * zeta * w);
+    let d = drive(w * w, Shape::Constant, 1.0, |_| 0.0);
+    let t_end = 0.1;
+    let (s, _) = run(&sys, &d, Parameters::newmark(), 1.0 / (50.0 * 400.0), 1e-3, t_end);
+    let wd = w * (1.0 - zeta * zeta).sqrt();
+    let exact = 1e-3 * (-zeta * w * t_end).exp() * ((wd * t_end).cos() + zeta * w / wd * (wd * t_end).sin());
+    assert!((s.y[0] - exact).abs() < 1e-3 * 1e-3, "{} vs {exact}", s.y[0]);
+}
+
+#[test]
+fn forced_response_matches_the_analytic_solution() {
+    // Undamped, from rest, f = f0 sin(W t): y = f0 / (w^2 - W^2) (sin W t - W / w sin w t).
+    let (w, big_w, f0) = (2.0 * PI * 40.0, 2.0 * PI * 25.0, 3.0);
+    let sys = one_dof(w * w, 0.0);
+    let d = drive(w * w, Shape::Constant, 1.0, move |t| f0 * (big_w * t).sin());
+    let t_end = 0.2;
+    let (s, _) = run(&sys, &d, Parameters::newmark(), 1e-5, 0.0, t_end);
+    let exact = f0 / (w * w - big_w * big_w) * ((big_w * t_end).sin() - big_w / w * (w * t_end).sin());
+    let scale = f0 / (w * w - big_w * big_w);
+    assert!((s.y[0] - exact).abs() < 1e-4 * scale, "{} vs {exact}", s.y[0]);
+}
+
+#[test]
+fn newmark_conserves_energy_over_1000_periods() {
+    let w = 2.0 * PI * 100.0;
+    let sys = one_dof(w * w, 0.0);
+    let d = drive(w * w, Shape::Constant, 1.0, |_| 0.0);
+    let period = 1.0 / 100.0;
+    let mut stepper = Stepper::new(&sys, Parameters::newmark(), period / 20.0);
+    let mut s = stepper.initial(&d, 0.0, vec![1.0], vec![0.0]);
+    let energy = |s: &State| 0.5 * s.v[0] * s.v[0] + 0.5 * w * w * s.y[0] * s.y[0];
+    let e0 = energy(&s);
+    let mut worst = 0.0f64;
+    while s.t < 1000.0 * period {
+        stepper.step(&d, &mut s, 1000.0 * period);
+        worst = worst.max((energy(&s) - e0).abs() / e0);
+    }
+    assert!(worst < 1e-11, "energy drift {worst:e}");
+    assert_eq!(stepper.stats.steps, 20_000);
+}
+
+/// Error at the end time for steps h, h/2, h/4 against a fine reference: order ~2.
+fn measured_order(p: Parameters, shape: Shape) -> f64 {
+    let w = 2.0 * PI * 30.0;
+    let sys = one_dof(w * w, 2.0 * 0.02 * w);
+    let mesh_rad_s = 2.0 * PI * 47.0;
+    let t_end = 0.25;
+    let d = drive(w * w, shape, mesh_rad_s / (2.0 * PI) * 2.0 * PI, move |t| {
+        (2.0 * PI * 11.0 * t).sin()
+    });
+    let (reference, _) = run(&sys, &d, p, 1.0 / 30.0 / 4096.0, 0.0, t_end);
+    let errors: Vec<f64> = [64.0, 128.0, 256.0]
+        .iter()
+        .map(|per_period| (run(&sys, &d, p, 1.0 / 30.0 / per_period, 0.0, t_end).0.y[0] - reference.y[0]).abs())
+        .collect();
+    ((errors[0] / errors[1]).log2() + (errors[1] / errors[2]).log2()) / 2.0
+}
+
+#[test]
+fn second_order_with_constant_stiffness() {
+    for p in [Parameters::newmark(), Parameters::generalized_alpha(0.8)] {
+        let order = measured_order(p, Shape::Constant);
+        eprintln!("constant {p:?}: order {order}");
+        assert!((order - 2.0).abs() < 0.15, "{p:?}: order {order}");
+    }
+}
+
+#[test]
+fn second_order_through_rectangular_stiffness_jumps() {
+    let shape = Shape::Rectangular {
+        contact_ratio: 1.6,
+        ramp_cycles: 0.0,
+    };
+    for p in [Parameters::newmark(), Parameters::generalized_alpha(0.8)] {
+        let order = measured_order(p, shape.clone());
+        eprintln!("jumps {p:?}: order {order}");
+        assert!((order - 2.0).abs() < 0.2, "{p:?}: order {order} through jumps");
+    }
+}
+
+/// k(t) = k (1 + eps cos W t): the first instability zone is |W / (2 w) - 1| < eps / 4.
+#[test]
+fn mathieu_first_zone() {
+    let (w, eps) = (2.0 * PI * 20.0, 0.2);
+    let growth = |ratio: f64| {
+        let big_w = 2.0 * w * ratio;
+        let sys = one_dof(w * w, 0.0);
+        // One mesh cycle per input radian: input speed W gives k(t) = k (1 + eps cos W t).
+        let d = drive(
+            w * w,
+            Shape::Fourier {
+                harmonics: vec![(eps, 0.0)],
+            },
+            big_w / (2.0 * PI),
+            |_| 0.0,
+        );
+        let mut stepper = Stepper::new(&sys, Parameters::newmark(), 1.0 / 20.0 / 200.0);
+        let mut s = stepper.initial(&d, 0.0, vec![1e-6], vec![0.0]);
+        let mut peak = 0.0f64;
+        while s.t < 5.0 {
+            stepper.step(&d, &mut s, 5.0);
+            peak = peak.max((s.y[0] * s.y[0] + s.v[0] * s.v[0] / (w * w)).sqrt());
+        }
+        peak / 1e-6
+    };
+    assert!(growth(1.0) > 1e3, "centre of the zone must grow: {}", growth(1.0));
+    assert!(
+        growth(1.0 + 0.03) > 10.0,
+        "inside the zone (0.03 < eps/4 = 0.05): {}",
+        growth(1.03)
+    );
+    assert!(
+        growth(1.0 + 0.08) < 5.0,
+        "outside the zone stays bounded: {}",
+        growth(1.08)
+    );
+    assert!(
+        growth(1.0 - 0.08) < 5.0,
+        "outside the zone stays bounded: {}",
+        growth(0.92)
+    );
+}
