@@ -32,6 +32,65 @@ struct Cli {
 enum Command {
     /// Natural modes of the mean-stiffness model: classified, with energies and sensitivities.
     Modes(ModesArgs),
+    /// Time simulation of M q'' + C q' + [Kp + Ke(t)] q = F(t) at a steady speed or through a ramp.
+    Simulate(SimulateArgs),
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    /// Scenario file (TOML). Default: the embedded reference.
+    scenario: Option<PathBuf>,
+    /// Input (motor) speed [rpm]; the start speed with --to-rpm.
+    #[arg(long, default_value_t = 1000.0)]
+    rpm: f64,
+    /// Ramp the input speed linearly from --rpm to this speed [rpm] over the duration (a run-up).
+    #[arg(long, value_name = "RPM")]
+    to_rpm: Option<f64>,
+    /// Simulated time [s].
+    #[arg(long, default_value_t = 0.2)]
+    duration: f64,
+    /// Integrator.
+    #[arg(long, value_enum, default_value_t = IntegratorChoice::Newmark)]
+    integrator: IntegratorChoice,
+    /// Spectral radius at infinite frequency for --integrator generalized-alpha (1: no numerical damping).
+    #[arg(long, default_value_t = 0.9)]
+    rho_inf: f64,
+    /// Time step [s]. Default: the smaller of 1/40 of the fastest mesh period and 1/10 of the
+    /// highest retained mode's period; steps also land on every stiffness jump.
+    #[arg(long)]
+    step: Option<f64>,
+    /// Mesh stiffness law: constant (mean) or rectangular (from each mesh's contact ratio).
+    #[arg(long, value_enum, default_value_t = geardyn::dynamics::run::StiffnessModel::Rectangular)]
+    mesh_stiffness: geardyn::dynamics::run::StiffnessModel,
+    /// Width of the linear ramps of the rectangular wave [mesh cycles]; 0 for sharp jumps.
+    #[arg(long, default_value_t = 0.0)]
+    ramp: f64,
+    /// Modal damping ratio of every elastic mode.
+    #[arg(long, default_value_t = 0.02)]
+    damping: f64,
+    /// Mesh damping per unit mesh stiffness [s] (c_m = this x k_m).
+    #[arg(long, default_value_t = 0.0)]
+    mesh_damping: f64,
+    /// Keep only the modes below this frequency [Hz] (modal projection). Default: all modes.
+    #[arg(long, value_name = "HZ")]
+    cutoff_hz: Option<f64>,
+    /// Motor torque [N m]; the balancing load acts on the output (last stage's carrier).
+    #[arg(long, default_value_t = 4000.0)]
+    torque: f64,
+    /// Recording rate [Hz] of mesh forces and transmission errors.
+    #[arg(long, default_value_t = 10000.0)]
+    sample_rate: f64,
+    /// Write the run summary as JSON.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum IntegratorChoice {
+    /// Newmark average acceleration: second order, no numerical damping.
+    Newmark,
+    /// Generalized-alpha (Chung & Hulbert 1993): second order, damping set by --rho-inf.
+    GeneralizedAlpha,
 }
 
 #[derive(Args, Default)]
@@ -92,6 +151,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Modes(args)) => run_modes(args),
+        Some(Command::Simulate(args)) => run_simulate(args),
         None => run_modes(ModesArgs {
             rpm: 1000.0,
             plot_modes: (1, 12),
@@ -187,6 +247,61 @@ fn run_modes(args: ModesArgs) -> Result<(), CliError> {
         let files = figures::write_mode_figures(dir, model, modal, first, last, args.modes_per_figure)
             .map_err(|e| CliError::Other(e.to_string()))?;
         println!("\nwrote {} plots into {}", files.len(), dir.display());
+    }
+    Ok(())
+}
+
+fn run_simulate(args: SimulateArgs) -> Result<(), CliError> {
+    use geardyn::dynamics::{drive::SpeedProfile, kinematics::Kinematics, run, system::Damping};
+    let loaded = pipeline::load(args.scenario.as_deref()).map_err(|e| CliError::Scenario(e.to_string()))?;
+    for w in &loaded.warnings {
+        eprintln!("{}", format_warning(&loaded.source.file, w));
+    }
+    let study = pipeline::study(loaded, &modal::Options::default())?;
+    let (model, modal) = (&study.model, &study.modal);
+    let kinematics = Kinematics::new(model, modal).map_err(|e| CliError::Other(e.to_string()))?;
+    let rad_s = |rpm: f64| rpm * std::f64::consts::PI / 30.0;
+    let speed = match args.to_rpm {
+        Some(to) => SpeedProfile::Ramp {
+            from_rad_s: rad_s(args.rpm),
+            to_rad_s: rad_s(to),
+            duration_s: args.duration,
+        },
+        None => SpeedProfile::Constant { rad_s: rad_s(args.rpm) },
+    };
+    let settings = run::RunSettings {
+        speed,
+        duration_s: args.duration,
+        step_s: args.step,
+        integrator: match args.integrator {
+            IntegratorChoice::Newmark => run::Integrator::Newmark,
+            IntegratorChoice::GeneralizedAlpha => run::Integrator::GeneralizedAlpha { rho_inf: args.rho_inf },
+        },
+        stiffness: args.mesh_stiffness,
+        ramp_cycles: args.ramp,
+        damping: Damping::Modal { ratio: args.damping },
+        mesh_damping_s: args.mesh_damping,
+        cutoff_hz: args.cutoff_hz,
+        motor_torque_n_m: args.torque,
+        sample_rate_hz: args.sample_rate,
+    };
+    println!("{}: {} DOF, {} meshes", model.name, model.n_dofs(), model.meshes.len());
+    print!("{}", report::render_kinematics(model, &kinematics, args.rpm));
+    let mut progress = geardyn::output::progress::ProgressObserver::new(args.duration);
+    let summary = run::run(
+        &study.loaded.scenario,
+        model,
+        modal,
+        &kinematics,
+        &settings,
+        &mut progress,
+    )
+    .map_err(|e| CliError::Other(e.to_string()))?;
+    print!("{}", report::render_run_summary(&summary));
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&summary).map_err(|e| CliError::Other(e.to_string()))?;
+        std::fs::write(path, text).map_err(|e| CliError::Other(format!("cannot write {}: {e}", path.display())))?;
+        println!("wrote {}", path.display());
     }
     Ok(())
 }

@@ -22,6 +22,11 @@ fn reject(text: &str) -> String {
     }
 }
 
+/// 1-based line of the first occurrence of `needle` in `text`.
+fn line_of(text: &str, needle: &str) -> usize {
+    text[..text.find(needle).expect("needle in text")].matches('\n').count() + 1
+}
+
 fn edited(base: &str, from: &str, to: &str) -> String {
     assert!(base.contains(from), "fixture lacks {from:?}");
     base.replacen(from, to, 1)
@@ -147,10 +152,14 @@ fn unknown_body_in_a_coupling() {
         "dofs = [\"wheel.theta\", \"stage1.sun.rho_z\"]",
         "dofs = [\"wheel.theta\", \"stage1.sunn.rho_z\"]",
     );
+    let line = line_of(&text, "stage1.sunn.rho_z");
     assert_eq!(
         reject(&text),
-        "scenario bad.toml has 1 problem:\n  bad.toml:202:24: field `coupling[0].dofs[1]`: expected the name of a DOF \
-         such as \"stage1.sun.rho_z\" or \"wheel.theta\", found \"stage1.sunn.rho_z\" (did you mean \"stage1.sun.rho_z\"?)"
+        format!(
+            "scenario bad.toml has 1 problem:\n  bad.toml:{line}:24: field `coupling[0].dofs[1]`: expected the name of a \
+             DOF such as \"stage1.sun.rho_z\" or \"wheel.theta\", found \"stage1.sunn.rho_z\" (did you mean \
+             \"stage1.sun.rho_z\"?)"
+        )
     );
 }
 
@@ -161,10 +170,13 @@ fn coupling_of_a_rotation_to_a_translation() {
         "dofs = [\"wheel.z\", \"stage1.sun.w\"]",
         "dofs = [\"wheel.theta\", \"stage1.sun.w\"]",
     );
+    let line = line_of(&text, "dofs = [\"wheel.theta\", \"stage1.sun.w\"]");
     assert_eq!(
         reject(&text),
-        "scenario bad.toml has 1 problem:\n  bad.toml:209:9: field `coupling[1].dofs[0]`: expected a translation DOF \
-         for an axial coupling, found the rotation \"wheel.theta\""
+        format!(
+            "scenario bad.toml has 1 problem:\n  bad.toml:{line}:9: field `coupling[1].dofs[0]`: expected a translation \
+             DOF for an axial coupling, found the rotation \"wheel.theta\""
+        )
     );
 }
 

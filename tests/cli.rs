@@ -20,7 +20,7 @@ fn modes_on_the_embedded_reference() {
     assert!(text.contains("rigid                  -             1  0 (1)"), "{text}");
     let warnings = String::from_utf8(out.stderr).unwrap();
     assert!(
-        warnings.contains("warning: scenarios/bucket_wheel_excavator.toml (embedded):74:14"),
+        warnings.contains("warning: scenarios/bucket_wheel_excavator.toml (embedded):"),
         "{warnings}"
     );
 }

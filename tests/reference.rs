@@ -98,7 +98,12 @@ fn warns_about_profile_shifted_tooth_counts() {
         text.contains("Zr = 150 differs from Zs + 2 Zp = 21 + 2 x 64 = 149"),
         "{text}"
     );
-    assert!(text.contains(":74:"), "line of ring_teeth in stage 1: {text}");
+    let source = scenario::REFERENCE_TOML;
+    let line = source[..source.find("ring_teeth = 150").unwrap()].matches('\n').count() + 1;
+    assert!(
+        text.contains(&format!(":{line}:14:")),
+        "line {line} of ring_teeth in stage 1: {text}"
+    );
 }
 
 /// Nominal kinematics from the rigid-body mode against gear-train algebra: bevel ratio

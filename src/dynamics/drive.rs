@@ -2,8 +2,8 @@
 //! modal force. Implements [`Drive`] for the integrators.
 //!
 //! Mesh m's angle in cycles is x_m(t) = r_m theta(t), with theta the input angle (rad)
-//! and r_m = mesh frequency per unit input speed ([`super::kinematics`]) x 2 pi / 2 pi
-//! = cycles per input radian; so run-ups sweep the mesh frequency correctly.
+//! and r_m the mesh frequency per unit input speed ([`super::kinematics`], Hz per rad/s,
+//! that is mesh cycles per input radian); so run-ups sweep the mesh frequency correctly.
 
 use super::generalized_alpha::Drive;
 use super::mesh_stiffness::MeshStiffness;

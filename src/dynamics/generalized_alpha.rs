@@ -161,9 +161,14 @@ impl<'a> Stepper<'a> {
     /// first; returns the step taken.
     pub fn step(&mut self, drive: &dyn Drive, s: &mut State, t_end: f64) -> f64 {
         let target = (s.t + self.h).min(t_end);
-        let (t1, lands) = match drive.next_jump(s.t, target) {
-            Some(j) => (j, true),
-            None => (target, false),
+        // A jump closer than 1e-9 steps is one already passed up to rounding: skip it.
+        let mut search = s.t;
+        let (t1, lands) = loop {
+            match drive.next_jump(search, target) {
+                Some(j) if j - s.t <= 1e-9 * self.h => search = j,
+                Some(j) => break (j, true),
+                None => break (target, false),
+            }
         };
         let h = t1 - s.t;
         drive.mesh_stiffness(0.5 * (s.t + t1), &mut self.k_step);

@@ -5,4 +5,6 @@ pub mod drive;
 pub mod generalized_alpha;
 pub mod kinematics;
 pub mod mesh_stiffness;
+pub mod record;
+pub mod run;
 pub mod system;

@@ -5,4 +5,5 @@ pub mod figures;
 pub mod json;
 pub mod layout;
 pub mod plots;
+pub mod progress;
 pub mod report;

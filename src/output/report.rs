@@ -186,3 +186,45 @@ pub fn render_kinematics(
     }
     out
 }
+
+/// The summary of a simulation run: per mesh force and transmission error, and the
+/// integrator's statistics.
+pub fn render_run_summary(s: &crate::dynamics::run::RunSummary) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "\n{:<28} {:>12} {:>12} {:>12} {:>8} {:>12} {:>12}",
+        "mesh", "static [N]", "peak [N]", "rms [N]", "DF", "peak TE [um]", "rms TE [um]"
+    );
+    for m in &s.meshes {
+        let _ = writeln!(
+            out,
+            "{:<28} {:>12.1} {:>12.1} {:>12.1} {:>8.3} {:>12.3} {:>12.3}",
+            m.name,
+            m.static_force_n,
+            m.peak_force_n,
+            m.rms_force_n,
+            m.dynamic_factor,
+            1e6 * m.peak_te_m,
+            1e6 * m.rms_te_m
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\n{} modes, step {:.3e} s: {} steps ({} landed on stiffness jumps), {} force evaluations, {} capacitance builds",
+        s.retained_modes,
+        s.step_s,
+        s.stats.steps,
+        s.stats.landing_steps,
+        s.stats.force_evaluations,
+        s.stats.capacitance_builds
+    );
+    let _ = writeln!(
+        out,
+        "simulated {:.4} s in {:.3} s wall ({:.1}x real time)",
+        s.simulated_s,
+        s.wall_s,
+        s.simulated_s / s.wall_s.max(1e-12)
+    );
+    out
+}

@@ -79,6 +79,10 @@ pub struct BevelStage {
     pub face_width_m: f64,
     /// Mean mesh stiffness along the line of action.
     pub mesh_stiffness_n_per_m: f64,
+    /// Total contact ratio (transverse + face); needed for the rectangular-wave mesh
+    /// stiffness of time simulations.
+    #[serde(default)]
+    pub contact_ratio: Option<f64>,
     pub motor: Motor,
     pub motor_shaft: Shaft,
     pub pinion: BevelGear,
@@ -151,6 +155,16 @@ pub struct PlanetaryStage {
     pub normal_module_m: Option<f64>,
     pub sun_planet_mesh_stiffness_n_per_m: f64,
     pub ring_planet_mesh_stiffness_n_per_m: f64,
+    /// Total contact ratios (transverse + overlap) of the sun-planet and ring-planet
+    /// meshes; needed for the rectangular-wave mesh stiffness of time simulations.
+    #[serde(default)]
+    pub sun_planet_contact_ratio: Option<f64>,
+    #[serde(default)]
+    pub ring_planet_contact_ratio: Option<f64>,
+    /// Phase of the ring-planet meshes relative to the sun-planet meshes of the same
+    /// planet, in mesh cycles (Parker & Lin 2004's gamma_rs; depends on tooth geometry).
+    #[serde(default)]
+    pub sun_ring_phase_cycles: f64,
     pub sun: Body,
     pub ring: Body,
     pub carrier: Body,

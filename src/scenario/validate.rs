@@ -205,6 +205,14 @@ fn check_stage(f: &mut Findings, at: &FieldPath, s: &PlanetaryStage, model: Mode
         at.key("ring_planet_mesh_stiffness_n_per_m"),
         s.ring_planet_mesh_stiffness_n_per_m,
     );
+    check_contact_ratio(f, at.key("sun_planet_contact_ratio"), s.sun_planet_contact_ratio);
+    check_contact_ratio(f, at.key("ring_planet_contact_ratio"), s.ring_planet_contact_ratio);
+    if !s.sun_ring_phase_cycles.is_finite() {
+        f.error(
+            at.key("sun_ring_phase_cycles"),
+            format!("expected a phase in cycles, found {}", s.sun_ring_phase_cycles),
+        );
+    }
     check_planets(f, at, s);
     for (key, body) in [
         ("sun", &s.sun),
@@ -287,6 +295,16 @@ fn check_planets(f: &mut Findings, at: &FieldPath, s: &PlanetaryStage) {
                 }
             }
         }
+    }
+}
+
+/// A contact ratio, if given, is at least 1 (gears in mesh always have a pair in contact)
+/// and below 10.
+fn check_contact_ratio(f: &mut Findings, path: FieldPath, value: Option<f64>) {
+    if let Some(c) = value
+        && !(c.is_finite() && (1.0..10.0).contains(&c))
+    {
+        f.error(path, format!("expected a contact ratio in [1, 10), found {c}"));
     }
 }
 

@@ -1,0 +1,66 @@
+//! An in-memory recorder of a run's samples: for tests and post-processing.
+
+use super::run::{Observer, Sample};
+
+/// Time series of mesh quantities and energies, one entry per sample.
+#[derive(Debug, Clone, Default)]
+pub struct Recorder {
+    pub t: Vec<f64>,
+    /// [sample][mesh]
+    pub transmission_error_m: Vec<Vec<f64>>,
+    pub mesh_force_n: Vec<Vec<f64>>,
+    pub mesh_stiffness: Vec<Vec<f64>>,
+    pub kinetic_j: Vec<f64>,
+    pub strain_j: Vec<f64>,
+    /// Modal coordinates, kept only if `keep_modal` is set.
+    pub y: Vec<Vec<f64>>,
+    pub keep_modal: bool,
+}
+
+impl Recorder {
+    pub fn with_modal() -> Self {
+        Self {
+            keep_modal: true,
+            ..Default::default()
+        }
+    }
+
+    /// One mesh's series of transmission error.
+    pub fn te_of(&self, mesh: usize) -> Vec<f64> {
+        self.transmission_error_m.iter().map(|row| row[mesh]).collect()
+    }
+
+    /// One mesh's series of dynamic force.
+    pub fn force_of(&self, mesh: usize) -> Vec<f64> {
+        self.mesh_force_n.iter().map(|row| row[mesh]).collect()
+    }
+}
+
+impl Observer for Recorder {
+    fn on_sample(&mut self, s: &Sample) {
+        self.t.push(s.t);
+        self.transmission_error_m.push(s.transmission_error_m.to_vec());
+        self.mesh_force_n.push(s.mesh_force_n.to_vec());
+        self.mesh_stiffness.push(s.mesh_stiffness.to_vec());
+        self.kinetic_j.push(s.kinetic_j);
+        self.strain_j.push(s.strain_j);
+        if self.keep_modal {
+            self.y.push(s.y.to_vec());
+        }
+    }
+}
+
+/// Several observers as one.
+pub struct Fanout<'a>(pub Vec<&'a mut dyn Observer>);
+
+impl Observer for Fanout<'_> {
+    fn on_start(&mut self, sys: &super::system::ModalSystem, settings: &super::run::RunSettings) {
+        self.0.iter_mut().for_each(|o| o.on_start(sys, settings));
+    }
+    fn on_sample(&mut self, sample: &Sample) {
+        self.0.iter_mut().for_each(|o| o.on_sample(sample));
+    }
+    fn on_finish(&mut self, summary: &super::run::RunSummary) {
+        self.0.iter_mut().for_each(|o| o.on_finish(summary));
+    }
+}

@@ -1,0 +1,489 @@
+//! One simulation run of a gearbox: one time loop, observers at its edges.
+//!
+//! Vibration is solved about the nominal rotation (the rigid-body mode is prescribed, see
+//! [`super::system`]). The motor torque drives `motor.theta` (or the first sun); the load
+//! torque that balances it at the nominal speed ratio acts on the output (the last
+//! stage's carrier), so the net torque on the rigid mode is zero and the static
+//! transmitted load is right. The run starts from the static equilibrium of the mean
+//! stiffness.
+
+use std::time::Instant;
+
+use super::drive::{MeshDrive, SpeedProfile};
+use super::generalized_alpha::{Parameters, State, Stepper};
+use super::kinematics::Kinematics;
+use super::mesh_stiffness::{MeshStiffness, Shape, planet_phases};
+use super::system::{Damping, ModalSystem, SystemError};
+use crate::modal::ModalResult;
+use crate::model::{MeshKind, Model, Role, StageKind};
+use crate::scenario::Scenario;
+
+/// Which mesh stiffness law every mesh follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+pub enum StiffnessModel {
+    /// k_m = mean (a linear time-invariant system).
+    Constant,
+    /// Rectangular wave from each mesh's contact ratio.
+    Rectangular,
+}
+
+/// Implicit integrators.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub enum Integrator {
+    Newmark,
+    GeneralizedAlpha { rho_inf: f64 },
+}
+
+#[derive(Debug, Clone)]
+pub struct RunSettings {
+    pub speed: SpeedProfile,
+    pub duration_s: f64,
+    /// Step (s); `None`: the smaller of 1/40 of the fastest mesh period and 1/10 of the
+    /// highest retained mode's period.
+    pub step_s: Option<f64>,
+    pub integrator: Integrator,
+    pub stiffness: StiffnessModel,
+    /// Ramps of the rectangular wave (fraction of a mesh cycle), 0 for sharp jumps.
+    pub ramp_cycles: f64,
+    pub damping: Damping,
+    /// Mesh damping per unit mesh stiffness (s): c_m = this x k_m,mean.
+    pub mesh_damping_s: f64,
+    /// Keep only the modes below this frequency (modal projection); `None`: all.
+    pub cutoff_hz: Option<f64>,
+    pub motor_torque_n_m: f64,
+    /// Recording rate (Hz).
+    pub sample_rate_hz: f64,
+}
+
+/// What the observers see at each sample.
+pub struct Sample<'a> {
+    pub t: f64,
+    /// Modal coordinates and velocities.
+    pub y: &'a [f64],
+    pub v: &'a [f64],
+    /// Mesh stiffness (N/m), dynamic transmission error b^T q (m) and dynamic mesh force (N) per mesh.
+    pub mesh_stiffness: &'a [f64],
+    pub transmission_error_m: &'a [f64],
+    pub mesh_force_n: &'a [f64],
+    /// Kinetic and strain energy of the vibration (J).
+    pub kinetic_j: f64,
+    pub strain_j: f64,
+}
+
+/// One time loop, many observers: progress bars, recorders, loggers.
+pub trait Observer {
+    fn on_start(&mut self, _sys: &ModalSystem, _settings: &RunSettings) {}
+    fn on_sample(&mut self, _sample: &Sample) {}
+    fn on_finish(&mut self, _summary: &RunSummary) {}
+}
+
+impl Observer for () {}
+
+/// Per-mesh result of a run.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct MeshSummary {
+    pub name: String,
+    pub static_force_n: f64,
+    pub peak_force_n: f64,
+    pub rms_force_n: f64,
+    pub peak_te_m: f64,
+    pub rms_te_m: f64,
+    /// Peak dynamic force over static force.
+    pub dynamic_factor: f64,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RunSummary {
+    pub simulated_s: f64,
+    pub step_s: f64,
+    pub retained_modes: usize,
+    pub stats: super::generalized_alpha::Stats,
+    pub wall_s: f64,
+    pub meshes: Vec<MeshSummary>,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    System(#[from] SystemError),
+    #[error("mesh {mesh} needs a contact ratio for the rectangular-wave stiffness: give {field} in the scenario")]
+    NoContactRatio { mesh: String, field: String },
+    #[error("invalid setting: {0}")]
+    Setting(String),
+    #[error("the integration diverged at t = {t_s:.6} s: {reason}; largest motion in {dof}. Likely cause: {cause}")]
+    Diverged {
+        t_s: f64,
+        reason: String,
+        dof: String,
+        cause: String,
+    },
+}
+
+/// Runs the simulation; `observer` sees every sample.
+pub fn run(
+    scenario: &Scenario,
+    model: &Model,
+    modal: &ModalResult,
+    kinematics: &Kinematics,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+) -> Result<RunSummary, RunError> {
+    let started = Instant::now();
+    check(settings)?;
+    let sys = ModalSystem::new(
+        model,
+        modal,
+        settings.cutoff_hz,
+        &settings.damping,
+        settings.mesh_damping_s,
+    )?;
+    let laws = mesh_laws(scenario, model, settings)?;
+    let force = static_force(model, kinematics, &sys, settings.motor_torque_n_m);
+    let forcing = force.clone();
+    let drive = MeshDrive {
+        laws,
+        // (mesh Hz) / (input rad/s) = mesh cycles per input radian.
+        cycles_per_input_rad: kinematics.mesh_hz_per_input_rad_s.clone(),
+        speed: settings.speed,
+        force: Box::new(move |_, out| out.copy_from_slice(&forcing)),
+    };
+    let h = settings
+        .step_s
+        .unwrap_or_else(|| default_step(&sys, kinematics, &settings.speed, settings.duration_s));
+    // A whole number of steps per sample interval keeps the step (and its factorization) fixed.
+    let sample_dt = 1.0 / settings.sample_rate_hz;
+    let h = if h < sample_dt {
+        sample_dt / (sample_dt / h).ceil()
+    } else {
+        h
+    };
+    let parameters = match settings.integrator {
+        Integrator::Newmark => Parameters::newmark(),
+        Integrator::GeneralizedAlpha { rho_inf } => Parameters::generalized_alpha(rho_inf),
+    };
+    // Static equilibrium of the mean stiffness: y = f / w^2.
+    let y0: Vec<f64> = force.iter().zip(&sys.omega2).map(|(f, w2)| f / w2).collect();
+    let static_te: Vec<f64> = {
+        let mut d = vec![0.0; sys.n_meshes()];
+        sys.mesh_deflections(&y0, &mut d);
+        d
+    };
+    let static_force: Vec<f64> = static_te.iter().zip(&sys.mesh_mean).map(|(d, k)| d * k).collect();
+    let mut stepper = Stepper::new(&sys, parameters, h);
+    let mut state = stepper.initial(&drive, 0.0, y0, vec![0.0; sys.n_modes()]);
+    observer.on_start(&sys, settings);
+    let mut tracker = Tracker::new(sys.n_meshes());
+    let mut next_sample = 0.0;
+    let energy_bound = 1e8 * energy_of(&sys, &drive, &state).1.max(f64::MIN_POSITIVE);
+    // Times within `eps` are the same instant (rounding of accumulated steps).
+    let eps = 1e-9 * h;
+    loop {
+        if state.t + eps >= next_sample {
+            let (kinetic, strain) = emit(&sys, &drive, &state, &mut tracker, observer);
+            if !(kinetic + strain).is_finite() || kinetic + strain > energy_bound {
+                return Err(diverged(model, &sys, &state, kinetic + strain, energy_bound));
+            }
+            next_sample += sample_dt;
+        }
+        if state.t + eps >= settings.duration_s {
+            break;
+        }
+        let until = next_sample.min(settings.duration_s);
+        while state.t + eps < until {
+            stepper.step(&drive, &mut state, until);
+            if !state.y.iter().all(|x| x.is_finite()) {
+                return Err(diverged(model, &sys, &state, f64::NAN, energy_bound));
+            }
+        }
+    }
+    let names: Vec<String> = model
+        .meshes
+        .iter()
+        .map(|m| model.springs[m.spring].name.clone())
+        .collect();
+    let summary = RunSummary {
+        simulated_s: state.t,
+        step_s: h,
+        retained_modes: sys.n_modes(),
+        stats: stepper.stats.clone(),
+        wall_s: started.elapsed().as_secs_f64(),
+        meshes: tracker.summaries(&names, &static_force),
+    };
+    observer.on_finish(&summary);
+    Ok(summary)
+}
+
+fn check(s: &RunSettings) -> Result<(), RunError> {
+    let positive = |v: f64, what: &str| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(RunError::Setting(format!("{what} must be > 0, found {v}")))
+        }
+    };
+    positive(s.duration_s, "duration")?;
+    positive(s.sample_rate_hz, "sample rate")?;
+    if let Some(h) = s.step_s {
+        positive(h, "step")?;
+    }
+    if !s.motor_torque_n_m.is_finite() {
+        return Err(RunError::Setting(format!(
+            "motor torque must be finite, found {}",
+            s.motor_torque_n_m
+        )));
+    }
+    if !(0.0..0.5).contains(&s.ramp_cycles) {
+        return Err(RunError::Setting(format!(
+            "ramp width must be in [0, 0.5) cycles, found {}",
+            s.ramp_cycles
+        )));
+    }
+    let speeds = match s.speed {
+        SpeedProfile::Constant { rad_s } => vec![rad_s],
+        SpeedProfile::Ramp {
+            from_rad_s,
+            to_rad_s,
+            duration_s,
+        } => {
+            positive(duration_s, "ramp duration")?;
+            vec![from_rad_s, to_rad_s]
+        }
+    };
+    for w in speeds {
+        positive(w, "input speed")?;
+    }
+    Ok(())
+}
+
+/// Stiffness law of every mesh, phased per planet (Parker & Lin 2004).
+fn mesh_laws(scenario: &Scenario, model: &Model, settings: &RunSettings) -> Result<Vec<MeshStiffness>, RunError> {
+    let mut laws = Vec::with_capacity(model.meshes.len());
+    for mesh in &model.meshes {
+        let spring = &model.springs[mesh.spring];
+        let stage = &model.stages[mesh.stage];
+        let (ratio, field, phase) = match (&stage.kind, mesh.kind) {
+            (StageKind::Bevel(_), _) => {
+                let c = scenario.bevel.as_ref().and_then(|b| b.contact_ratio);
+                (c, "bevel.contact_ratio".to_string(), 0.0)
+            }
+            (StageKind::Planetary(p), kind) => {
+                let spec = scenario.stages.iter().find(|s| s.name == stage.name);
+                let gamma = spec.map_or(0.0, |s| s.sun_ring_phase_cycles);
+                let (n, sun_side) = match kind {
+                    MeshKind::SunPlanet(n) => (n, true),
+                    MeshKind::RingPlanet(n) => (n, false),
+                    MeshKind::PinionWheel => (1, true),
+                };
+                let (sun_phase, ring_phase) =
+                    planet_phases(p.sun_teeth, p.ring_teeth, p.planet_angles_rad[n - 1], gamma);
+                let (c, key) = if sun_side {
+                    (
+                        spec.and_then(|s| s.sun_planet_contact_ratio),
+                        "sun_planet_contact_ratio",
+                    )
+                } else {
+                    (
+                        spec.and_then(|s| s.ring_planet_contact_ratio),
+                        "ring_planet_contact_ratio",
+                    )
+                };
+                (
+                    c,
+                    format!("stage {:?}: {key}", stage.name),
+                    if sun_side { sun_phase } else { ring_phase },
+                )
+            }
+        };
+        let shape = match settings.stiffness {
+            StiffnessModel::Constant => Shape::Constant,
+            StiffnessModel::Rectangular => {
+                let contact_ratio = ratio.ok_or_else(|| RunError::NoContactRatio {
+                    mesh: spring.name.clone(),
+                    field,
+                })?;
+                Shape::Rectangular {
+                    contact_ratio,
+                    ramp_cycles: settings.ramp_cycles,
+                }
+            }
+        };
+        laws.push(MeshStiffness {
+            mean_n_per_m: spring.stiffness,
+            shape,
+            phase_cycles: phase,
+        });
+    }
+    Ok(laws)
+}
+
+/// Modal force of the motor torque and the load torque that balances it.
+fn static_force(model: &Model, kinematics: &Kinematics, sys: &ModalSystem, motor_torque: f64) -> Vec<f64> {
+    let mut physical = vec![0.0; model.n_dofs()];
+    let input = kinematics.input_body;
+    let output = output_body(model);
+    let torque_to_force = |body: usize| model.bodies[body].angle_per_coordinate();
+    if let (Some(i), Some(o), Some(ratio)) = (
+        model.bodies[input].dofs[crate::model::dof::RZ],
+        model.bodies[output].dofs[crate::model::dof::RZ],
+        kinematics.speed_ratio[output],
+    ) {
+        // Power balance: T_in w_in + T_out w_out = 0 at the nominal ratio.
+        physical[i] += motor_torque * torque_to_force(input);
+        physical[o] += -motor_torque / ratio * torque_to_force(output);
+    }
+    sys.modal_force(&physical)
+}
+
+/// The last planetary stage's carrier, else the bevel wheel.
+pub fn output_body(model: &Model) -> usize {
+    model
+        .stages
+        .iter()
+        .rev()
+        .find_map(|s| match &s.kind {
+            StageKind::Planetary(p) => Some(p.carrier),
+            StageKind::Bevel(b) => Some(b.wheel),
+        })
+        .unwrap_or_else(|| model.bodies.iter().position(|b| b.role == Role::Wheel).unwrap_or(0))
+}
+
+fn default_step(sys: &ModalSystem, kinematics: &Kinematics, speed: &SpeedProfile, duration: f64) -> f64 {
+    let top_speed = speed.speed(0.0).max(speed.speed(duration));
+    let fastest_mesh_hz = kinematics.mesh_hz_per_input_rad_s.iter().fold(0.0f64, |a, &f| a.max(f)) * top_speed;
+    let highest_mode_hz = sys.omega2.iter().fold(0.0f64, |a, &w2| a.max(w2.sqrt())) / (2.0 * std::f64::consts::PI);
+    let by_mesh = if fastest_mesh_hz > 0.0 {
+        1.0 / (40.0 * fastest_mesh_hz)
+    } else {
+        f64::INFINITY
+    };
+    let by_mode = if highest_mode_hz > 0.0 {
+        1.0 / (10.0 * highest_mode_hz)
+    } else {
+        f64::INFINITY
+    };
+    by_mesh.min(by_mode).min(duration / 100.0)
+}
+
+/// Kinetic and strain energy of the vibration in a state.
+fn energy_of(sys: &ModalSystem, drive: &MeshDrive, s: &State) -> (f64, f64) {
+    let mut k = vec![0.0; sys.n_meshes()];
+    use super::generalized_alpha::Drive;
+    drive.mesh_stiffness(s.t, &mut k);
+    let mut d = vec![0.0; sys.n_meshes()];
+    sys.mesh_deflections(&s.y, &mut d);
+    let kinetic = 0.5 * s.v.iter().map(|v| v * v).sum::<f64>();
+    let modal: f64 = 0.5 * s.y.iter().zip(&sys.omega2).map(|(y, w2)| w2 * y * y).sum::<f64>();
+    let mesh: f64 = 0.5
+        * k.iter()
+            .zip(&sys.mesh_mean)
+            .zip(&d)
+            .map(|((k, m), d)| (k - m) * d * d)
+            .sum::<f64>();
+    (kinetic, modal + mesh)
+}
+
+fn emit(
+    sys: &ModalSystem,
+    drive: &MeshDrive,
+    s: &State,
+    tracker: &mut Tracker,
+    observer: &mut dyn Observer,
+) -> (f64, f64) {
+    use super::generalized_alpha::Drive;
+    let m = sys.n_meshes();
+    let mut k = vec![0.0; m];
+    drive.mesh_stiffness(s.t, &mut k);
+    let mut te = vec![0.0; m];
+    sys.mesh_deflections(&s.y, &mut te);
+    let mut rate = vec![0.0; m];
+    sys.mesh_deflections(&s.v, &mut rate);
+    let force: Vec<f64> = (0..m).map(|j| k[j] * te[j] + sys.mesh_damping[j] * rate[j]).collect();
+    let (kinetic_j, strain_j) = energy_of(sys, drive, s);
+    tracker.add(&te, &force);
+    observer.on_sample(&Sample {
+        t: s.t,
+        y: &s.y,
+        v: &s.v,
+        mesh_stiffness: &k,
+        transmission_error_m: &te,
+        mesh_force_n: &force,
+        kinetic_j,
+        strain_j,
+    });
+    (kinetic_j, strain_j)
+}
+
+fn diverged(model: &Model, sys: &ModalSystem, s: &State, energy: f64, bound: f64) -> RunError {
+    let q = sys.physical(&s.y);
+    let dof = q
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+        .map_or_else(|| "-".into(), |(i, _)| model.dofs[i].name.clone());
+    let reason = if energy.is_finite() {
+        format!(
+            "the vibration energy grew to {energy:.3e} J, 1e8 times that of the static deflection ({:.3e} J)",
+            bound / 1e8
+        )
+    } else {
+        "the state became NaN or infinite".to_string()
+    };
+    RunError::Diverged {
+        t_s: s.t,
+        reason,
+        dof,
+        cause: "a parametric instability of the time-varying mesh stiffness (raise damping or move the speed), \
+                or a step too large for the highest retained mode (give a smaller --step or a --cutoff-hz)"
+            .into(),
+    }
+}
+
+/// Running peak and RMS of mesh forces and transmission errors.
+struct Tracker {
+    count: usize,
+    peak_force: Vec<f64>,
+    sum_sq_force: Vec<f64>,
+    peak_te: Vec<f64>,
+    sum_sq_te: Vec<f64>,
+}
+
+impl Tracker {
+    fn new(m: usize) -> Self {
+        Self {
+            count: 0,
+            peak_force: vec![0.0; m],
+            sum_sq_force: vec![0.0; m],
+            peak_te: vec![0.0; m],
+            sum_sq_te: vec![0.0; m],
+        }
+    }
+
+    fn add(&mut self, te: &[f64], force: &[f64]) {
+        self.count += 1;
+        for j in 0..te.len() {
+            self.peak_force[j] = self.peak_force[j].max(force[j].abs());
+            self.sum_sq_force[j] += force[j] * force[j];
+            self.peak_te[j] = self.peak_te[j].max(te[j].abs());
+            self.sum_sq_te[j] += te[j] * te[j];
+        }
+    }
+
+    fn summaries(&self, names: &[String], static_force: &[f64]) -> Vec<MeshSummary> {
+        let n = self.count.max(1) as f64;
+        (0..names.len())
+            .map(|j| MeshSummary {
+                name: names[j].clone(),
+                static_force_n: static_force[j],
+                peak_force_n: self.peak_force[j],
+                rms_force_n: (self.sum_sq_force[j] / n).sqrt(),
+                peak_te_m: self.peak_te[j],
+                rms_te_m: (self.sum_sq_te[j] / n).sqrt(),
+                dynamic_factor: if static_force[j] != 0.0 {
+                    self.peak_force[j] / static_force[j].abs()
+                } else {
+                    f64::NAN
+                },
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,245 @@
+//! Time simulation of the reference gearbox: static equilibrium under constant torque,
+//! the mean of every stiffness law, agreement of the integrators, measured convergence
+//! order through the stiffness jumps, and divergence reported with its time.
+
+use faer::Mat;
+use faer::linalg::solvers::Solve;
+use geardyn::dynamics::drive::SpeedProfile;
+use geardyn::dynamics::kinematics::Kinematics;
+use geardyn::dynamics::mesh_stiffness::{MeshStiffness, Shape};
+use geardyn::dynamics::record::Recorder;
+use geardyn::dynamics::run::{self, Integrator, RunError, RunSettings, StiffnessModel};
+use geardyn::dynamics::system::Damping;
+use geardyn::model::assemble;
+use geardyn::pipeline::{self, Study};
+use geardyn::scenario;
+
+fn reference() -> (Study, Kinematics) {
+    let study = pipeline::study(scenario::load_reference().unwrap(), &Default::default()).unwrap();
+    let k = Kinematics::new(&study.model, &study.modal).unwrap();
+    (study, k)
+}
+
+fn settings(stiffness: StiffnessModel, integrator: Integrator, duration_s: f64, step_s: Option<f64>) -> RunSettings {
+    RunSettings {
+        speed: SpeedProfile::Constant {
+            rad_s: 1000.0 * std::f64::consts::PI / 30.0,
+        },
+        duration_s,
+        step_s,
+        integrator,
+        stiffness,
+        ramp_cycles: 0.0,
+        damping: Damping::Modal { ratio: 0.02 },
+        mesh_damping_s: 0.0,
+        cutoff_hz: None,
+        motor_torque_n_m: 4000.0,
+        sample_rate_hz: 10_000.0,
+    }
+}
+
+fn simulate(s: &Study, k: &Kinematics, settings: &RunSettings) -> (run::RunSummary, Recorder) {
+    let mut recorder = Recorder::default();
+    let summary = run::run(&s.loaded.scenario, &s.model, &s.modal, k, settings, &mut recorder).unwrap();
+    (summary, recorder)
+}
+
+/// With constant mesh stiffness the run stays at the static solution, and that solution
+/// equals an independent static solve of the physical system with the rigid-body mode
+/// constrained: [K  M phi0; phi0^T M  0] [q; l] = [F; 0].
+#[test]
+fn constant_torque_gives_the_static_solution() {
+    let (s, k) = reference();
+    let (summary, rec) = simulate(
+        &s,
+        &k,
+        &settings(StiffnessModel::Constant, Integrator::Newmark, 0.02, None),
+    );
+    for m in &summary.meshes {
+        assert!(
+            (m.dynamic_factor - 1.0).abs() < 1e-9,
+            "{}: DF {}",
+            m.name,
+            m.dynamic_factor
+        );
+    }
+    // Independent: physical K, torque vector, bordered solve.
+    let model = &s.model;
+    let n = model.n_dofs();
+    let kk = assemble::stiffness(model);
+    let mass = model.mass_diagonal();
+    let rigid = s
+        .modal
+        .modes
+        .iter()
+        .position(|m| m.class == geardyn::modal::ModeClass::Rigid)
+        .unwrap();
+    let phi0: Vec<f64> = (0..n).map(|i| s.modal.shapes[(i, rigid)]).collect();
+    let mut f = vec![0.0; n];
+    let motor = model.dof_index("motor.theta").unwrap();
+    let out_body = run::output_body(model);
+    let out = model.bodies[out_body].dofs[5].unwrap();
+    f[motor] = 4000.0;
+    f[out] = -4000.0 / k.speed_ratio[out_body].unwrap() * model.bodies[out_body].angle_per_coordinate();
+    let a = Mat::from_fn(n + 1, n + 1, |i, j| match (i < n, j < n) {
+        (true, true) => kk[(i, j)],
+        (true, false) => mass[i] * phi0[i],
+        (false, true) => mass[j] * phi0[j],
+        (false, false) => 0.0,
+    });
+    let rhs = Mat::from_fn(n + 1, 1, |i, _| if i < n { f[i] } else { 0.0 });
+    let q = a.partial_piv_lu().solve(&rhs);
+    for (j, mesh) in model.meshes.iter().enumerate() {
+        let te = model.springs[mesh.spring].deflection(|i| q[(i, 0)]);
+        let simulated = rec.te_of(j)[rec.t.len() - 1];
+        assert!(
+            (te - simulated).abs() <= 1e-8 * te.abs(),
+            "mesh {j}: static {te} vs simulated {simulated}"
+        );
+    }
+}
+
+/// The mean of every stiffness law over a mesh cycle is the mean stiffness the modal
+/// analysis uses.
+#[test]
+fn stiffness_laws_have_the_modal_mean() {
+    let shapes = [
+        Shape::Constant,
+        Shape::Rectangular {
+            contact_ratio: 1.6,
+            ramp_cycles: 0.0,
+        },
+        Shape::Rectangular {
+            contact_ratio: 2.9,
+            ramp_cycles: 0.1,
+        },
+        Shape::Rectangular {
+            contact_ratio: 2.0,
+            ramp_cycles: 0.0,
+        },
+        Shape::Fourier {
+            harmonics: vec![(0.1, 0.3), (0.05, -1.0)],
+        },
+    ];
+    for shape in shapes {
+        let law = MeshStiffness {
+            mean_n_per_m: 2.3e8,
+            shape: shape.clone(),
+            phase_cycles: 0.37,
+        };
+        let n = 200_000;
+        let mean: f64 = (0..n).map(|i| law.at((i as f64 + 0.5) / n as f64)).sum::<f64>() / n as f64;
+        assert!((mean / 2.3e8 - 1.0).abs() < 1e-5, "{shape:?}: mean {mean}");
+    }
+    // The rectangular wave really alternates between 2 and 3 pairs (c = 2.4).
+    let law = MeshStiffness {
+        mean_n_per_m: 2.4,
+        shape: Shape::Rectangular {
+            contact_ratio: 2.4,
+            ramp_cycles: 0.0,
+        },
+        phase_cycles: 0.0,
+    };
+    assert!((law.at(0.1) - 3.0).abs() < 1e-12 && (law.at(0.5) - 2.0).abs() < 1e-12);
+}
+
+/// Newmark and generalized-alpha agree on the reference with jumping stiffness.
+#[test]
+fn integrators_agree_on_the_reference() {
+    let (s, k) = reference();
+    let h = Some(2.5e-6);
+    let (_, a) = simulate(
+        &s,
+        &k,
+        &settings(StiffnessModel::Rectangular, Integrator::Newmark, 0.05, h),
+    );
+    let (_, b) = simulate(
+        &s,
+        &k,
+        &settings(
+            StiffnessModel::Rectangular,
+            Integrator::GeneralizedAlpha { rho_inf: 0.9 },
+            0.05,
+            h,
+        ),
+    );
+    let (ta, tb) = (a.te_of(0), b.te_of(0));
+    let peak = ta.iter().fold(0.0f64, |p, x| p.max(x.abs()));
+    let worst = ta.iter().zip(&tb).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(
+        worst < 1e-3 * peak,
+        "bevel TE: Newmark vs generalized-alpha differ by {worst:e} (peak {peak:e})"
+    );
+}
+
+/// Step halving on the reference with jumping stiffness: errors fall as h^2.
+#[test]
+fn second_order_on_the_reference_through_jumps() {
+    let (s, k) = reference();
+    let t_end = 0.02;
+    let end_te = |h: f64| {
+        let (_, r) = simulate(
+            &s,
+            &k,
+            &settings(StiffnessModel::Rectangular, Integrator::Newmark, t_end, Some(h)),
+        );
+        r.te_of(0)[r.t.len() - 1]
+    };
+    let reference = end_te(1e-7);
+    let e: Vec<f64> = [4e-6, 2e-6, 1e-6]
+        .iter()
+        .map(|&h| (end_te(h) - reference).abs())
+        .collect();
+    let order = ((e[0] / e[1]).log2() + (e[1] / e[2]).log2()) / 2.0;
+    assert!((order - 2.0).abs() < 0.3, "measured order {order} (errors {e:?})");
+}
+
+/// Undamped, at a speed inside a parametric instability zone of the rectangular-wave
+/// stiffness (found by running, 1469 rpm: bevel mesh at 661 Hz), the run stops with the
+/// time and the reason, and what was recorded up to then is kept.
+#[test]
+fn divergence_stops_with_time_and_reason() {
+    let (s, k) = reference();
+    let mut unstable = settings(StiffnessModel::Rectangular, Integrator::Newmark, 1.0, None);
+    unstable.speed = SpeedProfile::Constant {
+        rad_s: 1469.0 * std::f64::consts::PI / 30.0,
+    };
+    unstable.damping = Damping::Modal { ratio: 0.0 };
+    let mut recorder = Recorder::default();
+    match run::run(&s.loaded.scenario, &s.model, &s.modal, &k, &unstable, &mut recorder) {
+        Err(RunError::Diverged {
+            t_s,
+            reason,
+            dof,
+            cause,
+        }) => {
+            assert!(t_s > 0.1 && t_s < 1.0, "diverged at {t_s}");
+            assert!(reason.contains("energy grew"), "{reason}");
+            assert!(s.model.dof_index(&dof).is_some(), "{dof}");
+            assert!(cause.contains("parametric instability"), "{cause}");
+            assert!(!recorder.t.is_empty() && *recorder.t.last().unwrap() <= t_s);
+        }
+        other => panic!("expected divergence, got {other:?}"),
+    }
+    // The same speed with 2 % damping stays bounded.
+    let mut damped = unstable.clone();
+    damped.damping = Damping::Modal { ratio: 0.02 };
+    assert!(run::run(&s.loaded.scenario, &s.model, &s.modal, &k, &damped, &mut ()).is_ok());
+}
+
+#[test]
+fn bad_settings_are_refused() {
+    let (s, k) = reference();
+    let mut bad = settings(StiffnessModel::Rectangular, Integrator::Newmark, 0.05, Some(1e-5));
+    bad.mesh_damping_s = -1e-3;
+    match run::run(&s.loaded.scenario, &s.model, &s.modal, &k, &bad, &mut ()) {
+        Err(RunError::System(e)) => assert!(e.to_string().contains("mesh damping"), "{e}"),
+        other => panic!("negative mesh damping must be refused: {other:?}"),
+    }
+    let mut bad = settings(StiffnessModel::Rectangular, Integrator::Newmark, -1.0, None);
+    bad.duration_s = -1.0;
+    assert!(matches!(
+        run::run(&s.loaded.scenario, &s.model, &s.modal, &k, &bad, &mut ()),
+        Err(RunError::Setting(_))
+    ));
+}
