@@ -12,15 +12,15 @@ use geardyn::dynamics::system::ModalSystem;
 
 /// One unit mass on one mesh spring of mean stiffness k: w^2 = k, b = 1.
 fn one_dof(k: f64, c: f64) -> ModalSystem {
-    ModalSystem {
-        omega2: vec![k],
-        damping: vec![c],
-        b: Mat::from_fn(1, 1, |_, _| 1.0),
-        mesh_mean: vec![k],
-        mesh_damping: vec![0.0],
-        shapes: Mat::from_fn(1, 1, |_, _| 1.0),
-        modes: vec![0],
-    }
+    ModalSystem::from_parts(
+        vec![k],
+        vec![c],
+        Mat::from_fn(1, 1, |_, _| 1.0),
+        vec![k],
+        vec![0.0],
+        Mat::from_fn(1, 1, |_, _| 1.0),
+        vec![0],
+    )
 }
 
 /// Mesh with the given shape, one cycle per input radian, input at `rad_s`.

@@ -98,6 +98,15 @@ pub struct Stepper<'a> {
     f_next: Vec<f64>,
     work: Vec<f64>,
     defl: Vec<f64>,
+    defl_y: Vec<f64>,
+    v_star: Vec<f64>,
+    y_star: Vec<f64>,
+    dk: Vec<f64>,
+    mesh_w: Vec<f64>,
+    ones: Vec<f64>,
+    capacitance: Vec<f64>,
+    solution: Vec<f64>,
+    correction: Vec<f64>,
     jumped: bool,
 }
 
@@ -117,6 +126,15 @@ impl<'a> Stepper<'a> {
             f_next: vec![0.0; n],
             work: vec![0.0; n],
             defl: vec![0.0; m],
+            defl_y: vec![0.0; m],
+            v_star: vec![0.0; n],
+            y_star: vec![0.0; n],
+            dk: vec![0.0; m],
+            mesh_w: vec![0.0; m],
+            ones: vec![1.0; m],
+            capacitance: vec![0.0; m * m],
+            solution: vec![0.0; n],
+            correction: vec![0.0; n],
             jumped: true,
         }
     }
@@ -198,44 +216,37 @@ impl<'a> Stepper<'a> {
         drive.force(t1, &mut self.f_next);
         self.stats.force_evaluations += 2;
         // Predictors at the alpha_f point: v* = (1-af)(v + h(1-g)a) + af v, y* likewise.
-        let mut v_star = vec![0.0; n];
-        let mut y_star = vec![0.0; n];
         for i in 0..n {
-            v_star[i] = (1.0 - alpha_f) * (s.v[i] + h * (1.0 - gamma) * s.a[i]) + alpha_f * s.v[i];
-            y_star[i] = (1.0 - alpha_f) * (s.y[i] + h * s.v[i] + h * h * (0.5 - beta) * s.a[i]) + alpha_f * s.y[i];
+            self.v_star[i] = (1.0 - alpha_f) * (s.v[i] + h * (1.0 - gamma) * s.a[i]) + alpha_f * s.v[i];
+            self.y_star[i] = (1.0 - alpha_f) * (s.y[i] + h * s.v[i] + h * h * (0.5 - beta) * s.a[i]) + alpha_f * s.y[i];
         }
-        // r = f_{n+1-af} - am a_n - C v* - K y*.
-        let dk: Vec<f64> = self
-            .k_step
-            .iter()
-            .zip(&sys.mesh_mean)
-            .map(|(k, mean)| k - mean)
-            .collect();
+        // r = f_{n+1-af} - am a_n - C v* - K y*, the mesh parts as one rank-m term.
         for i in 0..n {
             self.work[i] = (1.0 - alpha_f) * self.f_next[i] + alpha_f * self.f_now[i]
                 - alpha_m * s.a[i]
-                - sys.damping[i] * v_star[i]
-                - sys.omega2[i] * y_star[i];
+                - sys.damping[i] * self.v_star[i]
+                - sys.omega2[i] * self.y_star[i];
         }
-        let mut d = vec![0.0; m];
-        sys.mesh_deflections(&v_star, &mut d);
-        let neg_c: Vec<f64> = sys.mesh_damping.iter().map(|c| -c).collect();
-        sys.add_mesh_term(&neg_c, &d, &mut self.work);
-        sys.mesh_deflections(&y_star, &mut d);
-        let neg_k: Vec<f64> = dk.iter().map(|k| -k).collect();
-        sys.add_mesh_term(&neg_k, &d, &mut self.work);
+        sys.mesh_deflections(&self.v_star, &mut self.defl);
+        sys.mesh_deflections(&self.y_star, &mut self.defl_y);
+        for j in 0..m {
+            self.dk[j] = self.k_step[j] - sys.mesh_mean[j];
+            self.mesh_w[j] = -(sys.mesh_damping[j] * self.defl[j] + self.dk[j] * self.defl_y[j]);
+        }
+        sys.add_mesh_term(&self.mesh_w, &self.ones, &mut self.work);
         // S = D + B W B^T.
         let c_f = 1.0 - alpha_f;
-        let w: Vec<f64> = (0..m)
-            .map(|j| c_f * (gamma * h * sys.mesh_damping[j] + beta * h * h * dk[j]))
-            .collect();
-        self.prepare(h);
-        let a_new = self.woodbury_solve(&w);
-        for i in 0..n {
-            s.y[i] += h * s.v[i] + h * h * ((0.5 - beta) * s.a[i] + beta * a_new[i]);
-            s.v[i] += h * ((1.0 - gamma) * s.a[i] + gamma * a_new[i]);
+        for j in 0..m {
+            self.mesh_w[j] = c_f * (gamma * h * sys.mesh_damping[j] + beta * h * h * self.dk[j]);
         }
-        s.a = a_new;
+        self.prepare(h);
+        self.woodbury_solve();
+        for i in 0..n {
+            let a_new = self.solution[i];
+            s.y[i] += h * s.v[i] + h * h * ((0.5 - beta) * s.a[i] + beta * a_new);
+            s.v[i] += h * ((1.0 - gamma) * s.a[i] + gamma * a_new);
+            s.a[i] = a_new;
+        }
         s.t = t1;
         self.stats.steps += 1;
     }
@@ -256,46 +267,47 @@ impl<'a> Stepper<'a> {
         for i in 0..n {
             self.d[i] = (1.0 - alpha_m) + (1.0 - alpha_f) * (gamma * h * sys.damping[i] + beta * h * h * sys.omega2[i]);
         }
+        // G = B^T D^-1 B as one small matrix product.
+        let scaled = faer::Mat::from_fn(n, m, |i, a| sys.b[(i, a)] / self.d[i]);
+        let g = sys.b.transpose() * &scaled;
         for a in 0..m {
             for b in 0..m {
-                self.g[a * m + b] = (0..n).map(|i| sys.b[(i, a)] * sys.b[(i, b)] / self.d[i]).sum();
+                self.g[a * m + b] = g[(a, b)];
             }
         }
         self.g_h = h;
         self.stats.capacitance_builds += 1;
     }
 
-    /// S^-1 r for r in `work`, with S = D + B diag(w) B^T.
-    fn woodbury_solve(&mut self, w: &[f64]) -> Vec<f64> {
+    /// S^-1 r into `solution`, for r in `work` and S = D + B diag(mesh_w) B^T.
+    fn woodbury_solve(&mut self) {
         let sys = self.sys;
         let (n, m) = (sys.n_modes(), sys.n_meshes());
-        let x0: Vec<f64> = (0..n).map(|i| self.work[i] / self.d[i]).collect();
-        if m == 0 || w.iter().all(|&x| x == 0.0) {
-            return x0;
+        for i in 0..n {
+            self.solution[i] = self.work[i] / self.d[i];
         }
-        let mut rhs = vec![0.0; m];
-        sys.mesh_deflections(&x0, &mut rhs);
-        rhs.iter_mut().zip(w).for_each(|(r, wm)| *r *= wm);
+        if m == 0 || self.mesh_w.iter().all(|&x| x == 0.0) {
+            return;
+        }
+        sys.mesh_deflections(&self.solution, &mut self.defl);
         // (I + W G) z = W B^T D^-1 r.
-        let mut a = vec![0.0; m * m];
         for i in 0..m {
+            self.defl[i] *= self.mesh_w[i];
             for j in 0..m {
-                a[i * m + j] = f64::from(u8::from(i == j)) + w[i] * self.g[i * m + j];
+                self.capacitance[i * m + j] = f64::from(u8::from(i == j)) + self.mesh_w[i] * self.g[i * m + j];
             }
         }
-        let z = solve_small(&mut a, rhs, m);
-        let mut x = x0;
-        let mut correction = vec![0.0; n];
-        sys.add_mesh_term(&vec![1.0; m], &z, &mut correction);
+        solve_small(&mut self.capacitance, &mut self.defl, m);
+        self.correction.iter_mut().for_each(|c| *c = 0.0);
+        sys.add_mesh_term(&self.ones, &self.defl, &mut self.correction);
         for i in 0..n {
-            x[i] -= correction[i] / self.d[i];
+            self.solution[i] -= self.correction[i] / self.d[i];
         }
-        x
     }
 }
 
 /// Gaussian elimination with partial pivoting on a small dense system (row-major `a`).
-fn solve_small(a: &mut [f64], mut b: Vec<f64>, m: usize) -> Vec<f64> {
+fn solve_small(a: &mut [f64], b: &mut [f64], m: usize) {
     for col in 0..m {
         let pivot = (col..m)
             .max_by(|&i, &j| a[i * m + col].abs().total_cmp(&a[j * m + col].abs()))
@@ -321,5 +333,4 @@ fn solve_small(a: &mut [f64], mut b: Vec<f64>, m: usize) -> Vec<f64> {
         let s: f64 = (col + 1..m).map(|k| a[col * m + k] * b[k]).sum();
         b[col] = (b[col] - s) / a[col * m + col];
     }
-    b
 }

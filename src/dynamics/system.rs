@@ -38,6 +38,8 @@ pub struct ModalSystem {
     pub damping: Vec<f64>,
     /// B = Phi_e^T [b_1 .. b_m] (n_modes x n_meshes).
     pub b: Mat<f64>,
+    /// The columns of B as contiguous slices (the hot loops use these).
+    pub b_columns: Vec<Vec<f64>>,
     /// Mean stiffness of each mesh (N/m), the one in Lambda.
     pub mesh_mean: Vec<f64>,
     /// Mesh damping c_m (N s/m), constant.
@@ -89,7 +91,7 @@ impl ModalSystem {
         });
         let mesh_mean: Vec<f64> = springs.iter().map(|s| s.stiffness).collect();
         let mesh_damping = mesh_mean.iter().map(|k| k * mesh_damping_per_stiffness_s).collect();
-        Ok(Self {
+        Ok(Self::from_parts(
             omega2,
             damping,
             b,
@@ -97,7 +99,32 @@ impl ModalSystem {
             mesh_damping,
             shapes,
             modes,
-        })
+        ))
+    }
+
+    /// Assembles a system from its parts (tests build small ones by hand).
+    pub fn from_parts(
+        omega2: Vec<f64>,
+        damping: Vec<f64>,
+        b: Mat<f64>,
+        mesh_mean: Vec<f64>,
+        mesh_damping: Vec<f64>,
+        shapes: Mat<f64>,
+        modes: Vec<usize>,
+    ) -> Self {
+        let b_columns = (0..b.ncols())
+            .map(|m| (0..b.nrows()).map(|i| b[(i, m)]).collect())
+            .collect();
+        Self {
+            omega2,
+            damping,
+            b,
+            b_columns,
+            mesh_mean,
+            mesh_damping,
+            shapes,
+            modes,
+        }
     }
 
     pub fn n_modes(&self) -> usize {
@@ -110,19 +137,17 @@ impl ModalSystem {
 
     /// Mesh deflections B^T y (m, along each line of action).
     pub fn mesh_deflections(&self, y: &[f64], out: &mut [f64]) {
-        for (m, o) in out.iter_mut().enumerate() {
-            *o = (0..self.n_modes()).map(|i| self.b[(i, m)] * y[i]).sum();
+        for (o, column) in out.iter_mut().zip(&self.b_columns) {
+            *o = column.iter().zip(y).map(|(b, y)| b * y).sum();
         }
     }
 
     /// out += B diag(w) d, where d = B^T x was computed already.
     pub fn add_mesh_term(&self, w: &[f64], d: &[f64], out: &mut [f64]) {
-        for (m, (&wm, &dm)) in w.iter().zip(d).enumerate() {
+        for ((&wm, &dm), column) in w.iter().zip(d).zip(&self.b_columns) {
             let s = wm * dm;
             if s != 0.0 {
-                for (i, o) in out.iter_mut().enumerate() {
-                    *o += self.b[(i, m)] * s;
-                }
+                out.iter_mut().zip(column).for_each(|(o, b)| *o += b * s);
             }
         }
     }
