@@ -55,8 +55,9 @@ struct SimulateArgs {
     /// Spectral radius at infinite frequency for --integrator generalized-alpha (1: no numerical damping).
     #[arg(long, default_value_t = 0.9)]
     rho_inf: f64,
-    /// Time step [s]. Default: the smaller of 1/40 of the fastest mesh period and 1/10 of the
-    /// highest retained mode's period; steps also land on every stiffness jump.
+    /// Time step [s]. Default: the smaller of 1/250 of the fastest mesh period and 1/100 of the
+    /// highest retained mode's period (about 1e-3 of the peak transmission error on the
+    /// reference); steps also land on every stiffness jump.
     #[arg(long)]
     step: Option<f64>,
     /// Mesh stiffness law: constant (mean) or rectangular (from each mesh's contact ratio).

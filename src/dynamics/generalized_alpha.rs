@@ -94,6 +94,8 @@ pub struct Stepper<'a> {
     d: Vec<f64>,
     pub stats: Stats,
     k_step: Vec<f64>,
+    k_end: Vec<f64>,
+    defl_start: Vec<f64>,
     f_now: Vec<f64>,
     f_next: Vec<f64>,
     work: Vec<f64>,
@@ -122,6 +124,8 @@ impl<'a> Stepper<'a> {
             d: vec![0.0; n],
             stats: Stats::default(),
             k_step: vec![0.0; m],
+            k_end: vec![0.0; m],
+            defl_start: vec![0.0; m],
             f_now: vec![0.0; n],
             f_next: vec![0.0; n],
             work: vec![0.0; n],
@@ -183,13 +187,30 @@ impl<'a> Stepper<'a> {
         let mut search = s.t;
         let (t1, lands) = loop {
             match drive.next_jump(search, target) {
-                Some(j) if j - s.t <= 1e-9 * self.h => search = j,
+                Some(j) if j - s.t <= 1e-9 * self.h => {
+                    // The stiffness changes at the start of this step after all.
+                    self.jumped = true;
+                    search = j;
+                }
                 Some(j) => break (j, true),
                 None => break (target, false),
             }
         };
         let h = t1 - s.t;
-        drive.mesh_stiffness(0.5 * (s.t + t1), &mut self.k_step);
+        // The stiffness just inside both ends of the step: right after t_n, right before
+        // t_n+1 (equal within a constant-stiffness interval; a jump sits at an end).
+        let inside = 1e-7 * h;
+        drive.mesh_stiffness(s.t + inside, &mut self.k_step);
+        // Any change from the stiffness the last step ended with is a jump at t_n, found
+        // or not: the acceleration must then come from equilibrium with the new one.
+        let changed = self
+            .k_step
+            .iter()
+            .zip(&self.k_end)
+            .zip(&self.sys.mesh_mean)
+            .any(|((a, b), m)| (a - b).abs() > 1e-12 * m);
+        self.jumped |= changed;
+        drive.mesh_stiffness(t1 - inside, &mut self.k_end);
         if self.jumped {
             self.equilibrium_acceleration(drive, s);
         }
@@ -215,23 +236,29 @@ impl<'a> Stepper<'a> {
         drive.force(s.t, &mut self.f_now);
         drive.force(t1, &mut self.f_next);
         self.stats.force_evaluations += 2;
-        // Predictors at the alpha_f point: v* = (1-af)(v + h(1-g)a) + af v, y* likewise.
+        // Predictors: y^ = y + h v + h^2 (1/2 - beta) a, v^ = v + h (1 - gamma) a; the
+        // alpha_f point mixes them with the start: v* = (1-af) v^ + af v, y* likewise.
         for i in 0..n {
             self.v_star[i] = (1.0 - alpha_f) * (s.v[i] + h * (1.0 - gamma) * s.a[i]) + alpha_f * s.v[i];
-            self.y_star[i] = (1.0 - alpha_f) * (s.y[i] + h * s.v[i] + h * h * (0.5 - beta) * s.a[i]) + alpha_f * s.y[i];
+            self.y_star[i] = s.y[i] + h * s.v[i] + h * h * (0.5 - beta) * s.a[i];
         }
-        // r = f_{n+1-af} - am a_n - C v* - K y*, the mesh parts as one rank-m term.
+        // r = f_{n+1-af} - am a_n - C v* - [(1-af) K_{n+1} y^ + af K_n y_n]; the mesh parts
+        // as one rank-m term.
         for i in 0..n {
             self.work[i] = (1.0 - alpha_f) * self.f_next[i] + alpha_f * self.f_now[i]
                 - alpha_m * s.a[i]
                 - sys.damping[i] * self.v_star[i]
-                - sys.omega2[i] * self.y_star[i];
+                - sys.omega2[i] * ((1.0 - alpha_f) * self.y_star[i] + alpha_f * s.y[i]);
         }
         sys.mesh_deflections(&self.v_star, &mut self.defl);
         sys.mesh_deflections(&self.y_star, &mut self.defl_y);
+        sys.mesh_deflections(&s.y, &mut self.defl_start);
         for j in 0..m {
-            self.dk[j] = self.k_step[j] - sys.mesh_mean[j];
-            self.mesh_w[j] = -(sys.mesh_damping[j] * self.defl[j] + self.dk[j] * self.defl_y[j]);
+            let dk_start = self.k_step[j] - sys.mesh_mean[j];
+            self.dk[j] = self.k_end[j] - sys.mesh_mean[j];
+            self.mesh_w[j] = -(sys.mesh_damping[j] * self.defl[j]
+                + (1.0 - alpha_f) * self.dk[j] * self.defl_y[j]
+                + alpha_f * dk_start * self.defl_start[j]);
         }
         sys.add_mesh_term(&self.mesh_w, &self.ones, &mut self.work);
         // S = D + B W B^T.

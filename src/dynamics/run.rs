@@ -38,7 +38,7 @@ pub enum Integrator {
 pub struct RunSettings {
     pub speed: SpeedProfile,
     pub duration_s: f64,
-    /// Step (s); `None`: the smaller of 1/40 of the fastest mesh period and 1/10 of the
+    /// Step (s); `None`: the smaller of 1/250 of the fastest mesh period and 1/100 of the
     /// highest retained mode's period.
     pub step_s: Option<f64>,
     pub integrator: Integrator,
@@ -351,13 +351,15 @@ fn default_step(sys: &ModalSystem, kinematics: &Kinematics, speed: &SpeedProfile
     let top_speed = speed.speed(0.0).max(speed.speed(duration));
     let fastest_mesh_hz = kinematics.mesh_hz_per_input_rad_s.iter().fold(0.0f64, |a, &f| a.max(f)) * top_speed;
     let highest_mode_hz = sys.omega2.iter().fold(0.0f64, |a, &w2| a.max(w2.sqrt())) / (2.0 * std::f64::consts::PI);
+    // 250 steps per mesh period, 100 per period of the highest mode: about 1e-3 of the peak
+    // transmission error on the reference (measured by benches/simulate.rs).
     let by_mesh = if fastest_mesh_hz > 0.0 {
-        1.0 / (40.0 * fastest_mesh_hz)
+        1.0 / (250.0 * fastest_mesh_hz)
     } else {
         f64::INFINITY
     };
     let by_mode = if highest_mode_hz > 0.0 {
-        1.0 / (10.0 * highest_mode_hz)
+        1.0 / (100.0 * highest_mode_hz)
     } else {
         f64::INFINITY
     };

@@ -1,0 +1,102 @@
+//! Time-simulation cost on the reference gearbox: 1000 rpm motor speed, rectangular-wave
+//! mesh stiffness, 2 % modal damping, from static equilibrium (issue 3's benchmark).
+//!
+//! Accuracy = the largest difference of the bevel mesh's transmission error after the
+//! first 0.1 s from a converged reference (Newmark, h = 1e-6 s), relative to its peak.
+//! After divan's table the summary prints, per integrator and step: that accuracy and
+//! simulated seconds per wall second. Run: `cargo bench --bench simulate`.
+
+use std::time::Instant;
+
+use geardyn::dynamics::drive::SpeedProfile;
+use geardyn::dynamics::kinematics::Kinematics;
+use geardyn::dynamics::record::Recorder;
+use geardyn::dynamics::run::{self, Integrator, RunSettings, StiffnessModel};
+use geardyn::dynamics::system::Damping;
+use geardyn::pipeline::{self, Study};
+use geardyn::scenario;
+
+const DURATION_S: f64 = 0.3;
+
+fn main() {
+    divan::main();
+    if !std::env::args().any(|a| a == "--test") {
+        summary();
+    }
+}
+
+fn reference() -> (Study, Kinematics) {
+    let study = pipeline::study(scenario::load_reference().unwrap(), &Default::default()).unwrap();
+    let k = Kinematics::new(&study.model, &study.modal).unwrap();
+    (study, k)
+}
+
+fn settings(integrator: Integrator, step_s: Option<f64>) -> RunSettings {
+    RunSettings {
+        speed: SpeedProfile::Constant {
+            rad_s: 1000.0 * std::f64::consts::PI / 30.0,
+        },
+        duration_s: DURATION_S,
+        step_s,
+        integrator,
+        stiffness: StiffnessModel::Rectangular,
+        ramp_cycles: 0.0,
+        damping: Damping::Modal { ratio: 0.02 },
+        mesh_damping_s: 0.0,
+        cutoff_hz: None,
+        motor_torque_n_m: 4000.0,
+        sample_rate_hz: 10_000.0,
+    }
+}
+
+/// The default Newmark run (0.3 s simulated).
+#[divan::bench(sample_count = 5)]
+fn newmark_default_step(bencher: divan::Bencher) {
+    let (s, k) = reference();
+    let settings = settings(Integrator::Newmark, None);
+    bencher.bench(|| {
+        run::run(&s.loaded.scenario, &s.model, &s.modal, &k, &settings, &mut ())
+            .unwrap()
+            .stats
+            .steps
+    });
+}
+
+fn bevel_te_after(s: &Study, k: &Kinematics, settings: &RunSettings) -> (Vec<f64>, f64) {
+    let mut r = Recorder::default();
+    let started = Instant::now();
+    run::run(&s.loaded.scenario, &s.model, &s.modal, k, settings, &mut r).unwrap();
+    let wall = started.elapsed().as_secs_f64();
+    // Samples are at k / rate: skip the first 0.1 s by index, not by a rounded time.
+    let skip = (0.1 * settings.sample_rate_hz).round() as usize;
+    let te = r.te_of(0).into_iter().skip(skip).collect();
+    (te, wall)
+}
+
+fn summary() {
+    let (s, k) = reference();
+    let (reference, _) = bevel_te_after(&s, &k, &settings(Integrator::Newmark, Some(1e-6)));
+    let peak = reference.iter().fold(0.0f64, |p, x| p.max(x.abs()));
+    println!(
+        "\nsummary: reference gearbox, 1000 rpm, rectangular mesh stiffness, 2 % damping, {DURATION_S} s simulated"
+    );
+    for (name, integrator) in [
+        ("newmark", Integrator::Newmark),
+        ("generalized-alpha 0.9", Integrator::GeneralizedAlpha { rho_inf: 0.9 }),
+    ] {
+        for step in [None, Some(2e-5), Some(1e-5), Some(5e-6), Some(2.5e-6)] {
+            let (te, wall) = bevel_te_after(&s, &k, &settings(integrator, step));
+            let error = te
+                .iter()
+                .zip(&reference)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+                / peak;
+            let label = step.map_or("default".to_string(), |h| format!("{h:.1e} s"));
+            println!(
+                "  {name:<22} step {label:<10} bevel TE error {error:.2e} of peak; {:.1} simulated s per wall s",
+                DURATION_S / wall
+            );
+        }
+    }
+}
