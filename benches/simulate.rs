@@ -99,4 +99,22 @@ fn summary() {
             );
         }
     }
+    for rtol in [1e-5, 1e-6, 1e-7, 1e-8] {
+        for (name, integrator) in [
+            ("dopri5", Integrator::Dopri5 { rtol }),
+            ("dop853", Integrator::Dop853 { rtol }),
+        ] {
+            let (te, wall) = bevel_te_after(&s, &k, &settings(integrator, None));
+            let error = te
+                .iter()
+                .zip(&reference)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+                / peak;
+            println!(
+                "  {name:<22} rtol {rtol:<9.0e}  bevel TE error {error:.2e} of peak; {:.1} simulated s per wall s",
+                DURATION_S / wall
+            );
+        }
+    }
 }

@@ -55,6 +55,9 @@ struct SimulateArgs {
     /// Spectral radius at infinite frequency for --integrator generalized-alpha (1: no numerical damping).
     #[arg(long, default_value_t = 0.9)]
     rho_inf: f64,
+    /// Relative tolerance of the adaptive integrators (dopri5, dop853).
+    #[arg(long, default_value_t = 1e-7)]
+    rtol: f64,
     /// Time step [s]. Default: the smaller of 1/250 of the fastest mesh period and 1/100 of the
     /// highest retained mode's period (about 1e-3 of the peak transmission error on the
     /// reference); steps also land on every stiffness jump.
@@ -92,6 +95,10 @@ enum IntegratorChoice {
     Newmark,
     /// Generalized-alpha (Chung & Hulbert 1993): second order, damping set by --rho-inf.
     GeneralizedAlpha,
+    /// Dormand-Prince 5(4), adaptive (ode_solvers), in smooth segments between stiffness jumps.
+    Dopri5,
+    /// Dormand-Prince 8(5,3), adaptive (ode_solvers), in smooth segments between stiffness jumps.
+    Dop853,
 }
 
 #[derive(Args, Default)]
@@ -277,6 +284,8 @@ fn run_simulate(args: SimulateArgs) -> Result<(), CliError> {
         integrator: match args.integrator {
             IntegratorChoice::Newmark => run::Integrator::Newmark,
             IntegratorChoice::GeneralizedAlpha => run::Integrator::GeneralizedAlpha { rho_inf: args.rho_inf },
+            IntegratorChoice::Dopri5 => run::Integrator::Dopri5 { rtol: args.rtol },
+            IntegratorChoice::Dop853 => run::Integrator::Dop853 { rtol: args.rtol },
         },
         stiffness: args.mesh_stiffness,
         ramp_cycles: args.ramp,

@@ -171,3 +171,60 @@ fn mathieu_first_zone() {
         growth(0.92)
     );
 }
+
+/// The explicit Dormand-Prince integrators (ode_solvers, in segments between jumps) on
+/// the analytic forced response, and their convergence with tolerance through jumps.
+#[test]
+fn explicit_integrators_match_analytic_and_converge_through_jumps() {
+    use geardyn::dynamics::explicit::{Method, Segmented};
+    let (w, big_w, f0) = (2.0 * PI * 40.0, 2.0 * PI * 25.0, 3.0);
+    let sys = one_dof(w * w, 0.0);
+    let d = drive(w * w, Shape::Constant, 1.0, move |t| f0 * (big_w * t).sin());
+    let scale = f0 / (w * w - big_w * big_w);
+    let t_end = 0.2;
+    for method in [Method::Dopri5, Method::Dop853] {
+        let mut seg = Segmented::new(&sys, method, 1e-10, scale);
+        let mut s = State {
+            t: 0.0,
+            y: vec![0.0],
+            v: vec![0.0],
+            a: vec![0.0],
+        };
+        // Sample every 1 ms, as a run does.
+        for k in 1..=200 {
+            seg.advance_to(&d, &mut s, k as f64 * 1e-3, 1e-15)
+                .unwrap_or_else(|e| panic!("{method:?} at sample {k}: {e}"));
+        }
+        let exact = scale * ((big_w * t_end).sin() - big_w / w * (w * t_end).sin());
+        assert!(
+            (s.y[0] - exact).abs() < 1e-6 * scale,
+            "{method:?}: {} vs {exact}",
+            s.y[0]
+        );
+    }
+    // Through rectangular-wave jumps: tighter tolerances approach the fine Newmark answer.
+    let shape = Shape::Rectangular {
+        contact_ratio: 1.6,
+        ramp_cycles: 0.0,
+    };
+    let sys = one_dof(w * w, 2.0 * 0.02 * w);
+    let d = drive(w * w, shape, 2.0 * PI * 47.0, move |t| (2.0 * PI * 11.0 * t).sin());
+    let (fine, _) = run(&sys, &d, Parameters::newmark(), 1.0 / 30.0 / 8192.0, 0.0, 0.25);
+    let error = |rtol: f64| {
+        let mut seg = Segmented::new(&sys, Method::Dop853, rtol, 1.0 / (w * w));
+        let mut s = State {
+            t: 0.0,
+            y: vec![0.0],
+            v: vec![0.0],
+            a: vec![0.0],
+        };
+        seg.advance_to(&d, &mut s, 0.25, 1e-15).unwrap();
+        assert!(seg.stats.landing_steps > 20, "the segments end at the jumps");
+        (s.y[0] - fine.y[0]).abs() / (1.0 / (w * w))
+    };
+    let (coarse, tight) = (error(1e-5), error(1e-9));
+    assert!(
+        tight < 1e-5 && tight < coarse,
+        "Dop853 through jumps: rtol 1e-5 -> {coarse:e}, 1e-9 -> {tight:e}"
+    );
+}

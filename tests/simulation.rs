@@ -243,3 +243,31 @@ fn bad_settings_are_refused() {
         Err(RunError::Setting(_))
     ));
 }
+
+/// The explicit integrators agree with a fine Newmark run on the reference.
+#[test]
+fn explicit_integrators_agree_on_the_reference() {
+    let (s, k) = reference();
+    let (_, fine) = simulate(
+        &s,
+        &k,
+        &settings(StiffnessModel::Rectangular, Integrator::Newmark, 0.05, Some(1.25e-6)),
+    );
+    let reference = fine.te_of(0);
+    let peak = reference.iter().fold(0.0f64, |p, x| p.max(x.abs()));
+    for integrator in [Integrator::Dopri5 { rtol: 1e-8 }, Integrator::Dop853 { rtol: 1e-8 }] {
+        let (summary, r) = simulate(&s, &k, &settings(StiffnessModel::Rectangular, integrator, 0.05, None));
+        let worst = r
+            .te_of(0)
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 1e-3 * peak,
+            "{integrator:?}: differs from Newmark by {:.2e} of peak",
+            worst / peak
+        );
+        assert!(summary.stats.landing_steps > 10);
+    }
+}

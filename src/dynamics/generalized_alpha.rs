@@ -183,19 +183,9 @@ impl<'a> Stepper<'a> {
     /// first; returns the step taken.
     pub fn step(&mut self, drive: &dyn Drive, s: &mut State, t_end: f64) -> f64 {
         let target = (s.t + self.h).min(t_end);
-        // A jump closer than 1e-9 steps is one already passed up to rounding: skip it.
-        let mut search = s.t;
-        let (t1, lands) = loop {
-            match drive.next_jump(search, target) {
-                Some(j) if j - s.t <= 1e-9 * self.h => {
-                    // The stiffness changes at the start of this step after all.
-                    self.jumped = true;
-                    search = j;
-                }
-                Some(j) => break (j, true),
-                None => break (target, false),
-            }
-        };
+        let (t1, lands, at_start) = next_event(drive, s.t, target, 1e-9 * self.h);
+        // A jump right at the start: the stiffness changes at the start of this step.
+        self.jumped |= at_start;
         let h = t1 - s.t;
         // The stiffness just inside both ends of the step: right after t_n, right before
         // t_n+1 (equal within a constant-stiffness interval; a jump sits at an end).
@@ -329,6 +319,27 @@ impl<'a> Stepper<'a> {
         sys.add_mesh_term(&self.ones, &self.defl, &mut self.correction);
         for i in 0..n {
             self.solution[i] -= self.correction[i] / self.d[i];
+        }
+    }
+}
+
+/// The end of the next step from `t` towards `target`: the first stiffness jump in
+/// (t, target], or `target`. Jumps within `min_gap` of `t` are ones already passed up to
+/// rounding and are skipped (reported as `at_start`). Returns (end, lands on a jump, at_start).
+pub fn next_event(drive: &dyn Drive, t: f64, target: f64, min_gap: f64) -> (f64, bool, bool) {
+    let mut search = t;
+    let mut at_start = false;
+    loop {
+        match drive.next_jump(search, target) {
+            Some(j) if j - t <= min_gap => {
+                at_start = true;
+                if j <= search {
+                    return (target, false, at_start);
+                }
+                search = j;
+            }
+            Some(j) => return (j, true, at_start),
+            None => return (target, false, at_start),
         }
     }
 }

@@ -2,6 +2,7 @@
 //! nominal kinematics, time-varying mesh stiffness, excitation, damping, integrators.
 
 pub mod drive;
+pub mod explicit;
 pub mod generalized_alpha;
 pub mod kinematics;
 pub mod mesh_stiffness;

@@ -10,6 +10,7 @@
 use std::time::Instant;
 
 use super::drive::{MeshDrive, SpeedProfile};
+use super::explicit::{Method, Segmented};
 use super::generalized_alpha::{Parameters, State, Stepper};
 use super::kinematics::Kinematics;
 use super::mesh_stiffness::{MeshStiffness, Shape, planet_phases};
@@ -27,11 +28,47 @@ pub enum StiffnessModel {
     Rectangular,
 }
 
-/// Implicit integrators.
+/// Integrators: implicit fixed-step ([`super::generalized_alpha`]) or explicit adaptive
+/// Runge-Kutta in smooth segments ([`super::explicit`]).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub enum Integrator {
     Newmark,
     GeneralizedAlpha { rho_inf: f64 },
+    Dopri5 { rtol: f64 },
+    Dop853 { rtol: f64 },
+}
+
+/// The time stepping engine of a run.
+enum Engine<'a> {
+    Implicit(Stepper<'a>),
+    Explicit(Segmented<'a>),
+}
+
+impl Engine<'_> {
+    /// Advances the state to `until` (within `eps`).
+    fn advance_to(&mut self, drive: &MeshDrive, state: &mut State, until: f64, eps: f64) -> Result<(), String> {
+        match self {
+            Engine::Implicit(stepper) => {
+                while state.t + eps < until {
+                    stepper.step(drive, state, until);
+                    if !state.y.iter().all(|x| x.is_finite()) {
+                        return Err("the state became NaN or infinite".into());
+                    }
+                }
+                Ok(())
+            }
+            Engine::Explicit(segmented) => segmented
+                .advance_to(drive, state, until, eps)
+                .map_err(|e| e.to_string()),
+        }
+    }
+
+    fn stats(&self) -> super::generalized_alpha::Stats {
+        match self {
+            Engine::Implicit(s) => s.stats.clone(),
+            Engine::Explicit(s) => s.stats.clone(),
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -158,8 +195,8 @@ pub fn run(
         h
     };
     let parameters = match settings.integrator {
-        Integrator::Newmark => Parameters::newmark(),
         Integrator::GeneralizedAlpha { rho_inf } => Parameters::generalized_alpha(rho_inf),
+        _ => Parameters::newmark(),
     };
     // Static equilibrium of the mean stiffness: y = f / w^2.
     let y0: Vec<f64> = force.iter().zip(&sys.omega2).map(|(f, w2)| f / w2).collect();
@@ -169,11 +206,18 @@ pub fn run(
         d
     };
     let static_force: Vec<f64> = static_te.iter().zip(&sys.mesh_mean).map(|(d, k)| d * k).collect();
+    let scale = y0.iter().fold(0.0f64, |a, y| a.max(y.abs()));
     let mut stepper = Stepper::new(&sys, parameters, h);
     let mut state = stepper.initial(&drive, 0.0, y0, vec![0.0; sys.n_modes()]);
+    let mut engine = match settings.integrator {
+        Integrator::Dopri5 { rtol } => Engine::Explicit(Segmented::new(&sys, Method::Dopri5, rtol, scale)),
+        Integrator::Dop853 { rtol } => Engine::Explicit(Segmented::new(&sys, Method::Dop853, rtol, scale)),
+        _ => Engine::Implicit(stepper),
+    };
     observer.on_start(&sys, settings);
     let mut tracker = Tracker::new(sys.n_meshes());
     let mut next_sample = 0.0;
+    let mut samples_taken = 0usize;
     let energy_bound = 1e8 * energy_of(&sys, &drive, &state).1.max(f64::MIN_POSITIVE);
     // Times within `eps` are the same instant (rounding of accumulated steps).
     let eps = 1e-9 * h;
@@ -183,17 +227,20 @@ pub fn run(
             if !(kinetic + strain).is_finite() || kinetic + strain > energy_bound {
                 return Err(diverged(model, &sys, &state, kinetic + strain, energy_bound));
             }
-            next_sample += sample_dt;
+            samples_taken += 1;
+            // By index, so sample times do not drift with accumulated rounding.
+            next_sample = samples_taken as f64 * sample_dt;
         }
         if state.t + eps >= settings.duration_s {
             break;
         }
         let until = next_sample.min(settings.duration_s);
-        while state.t + eps < until {
-            stepper.step(&drive, &mut state, until);
-            if !state.y.iter().all(|x| x.is_finite()) {
-                return Err(diverged(model, &sys, &state, f64::NAN, energy_bound));
+        if let Err(reason) = engine.advance_to(&drive, &mut state, until, eps) {
+            let mut error = diverged(model, &sys, &state, f64::NAN, energy_bound);
+            if let RunError::Diverged { reason: r, .. } = &mut error {
+                *r = reason;
             }
+            return Err(error);
         }
     }
     let names: Vec<String> = model
@@ -205,7 +252,7 @@ pub fn run(
         simulated_s: state.t,
         step_s: h,
         retained_modes: sys.n_modes(),
-        stats: stepper.stats.clone(),
+        stats: engine.stats(),
         wall_s: started.elapsed().as_secs_f64(),
         meshes: tracker.summaries(&names, &static_force),
     };
