@@ -50,13 +50,15 @@ struct SimulateArgs {
     #[arg(long, default_value_t = 0.2)]
     duration: f64,
     /// Integrator.
-    #[arg(long, value_enum, default_value_t = IntegratorChoice::Newmark)]
+    /// Integrator. Default dopri5: the most accurate per unit time on the reference
+    /// (benches/simulate.rs: 1e-4 of the peak transmission error at rtol 1e-5).
+    #[arg(long, value_enum, default_value_t = IntegratorChoice::Dopri5)]
     integrator: IntegratorChoice,
     /// Spectral radius at infinite frequency for --integrator generalized-alpha (1: no numerical damping).
     #[arg(long, default_value_t = 0.9)]
     rho_inf: f64,
     /// Relative tolerance of the adaptive integrators (dopri5, dop853).
-    #[arg(long, default_value_t = 1e-7)]
+    #[arg(long, default_value_t = 1e-5)]
     rtol: f64,
     /// Time step [s]. Default: the smaller of 1/250 of the fastest mesh period and 1/100 of the
     /// highest retained mode's period (about 1e-3 of the peak transmission error on the

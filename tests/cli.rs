@@ -118,3 +118,20 @@ fn help_teaches() {
         assert!(text.contains(needle), "--help lacks {needle}: {text}");
     }
 }
+
+#[test]
+fn simulate_prints_a_summary_and_refuses_bad_settings() {
+    let out = geardyn(&["simulate", "--duration", "0.01", "--json", "/dev/null"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("bevel.mesh.pinion_wheel"), "{text}");
+    assert!(text.contains("simulated 0.0100 s in"), "{text}");
+    assert!(text.contains("landed on stiffness jumps"), "{text}");
+    let bad = geardyn(&["simulate", "--duration=-1"]);
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(
+        String::from_utf8(bad.stderr)
+            .unwrap()
+            .contains("duration must be > 0, found -1")
+    );
+}
