@@ -132,7 +132,9 @@ pub struct MeshSummary {
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct RunSummary {
     pub simulated_s: f64,
-    pub step_s: f64,
+    /// The fixed step of the implicit integrators; `None` for the adaptive ones.
+    pub step_s: Option<f64>,
+    pub integrator: Integrator,
     pub retained_modes: usize,
     pub stats: super::generalized_alpha::Stats,
     pub wall_s: f64,
@@ -250,7 +252,8 @@ pub fn run(
         .collect();
     let summary = RunSummary {
         simulated_s: state.t,
-        step_s: h,
+        step_s: matches!(engine, Engine::Implicit(_)).then_some(h),
+        integrator: settings.integrator,
         retained_modes: sys.n_modes(),
         stats: engine.stats(),
         wall_s: started.elapsed().as_secs_f64(),

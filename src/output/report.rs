@@ -211,9 +211,11 @@ pub fn render_run_summary(s: &crate::dynamics::run::RunSummary) -> String {
     }
     let _ = writeln!(
         out,
-        "\n{} modes, step {:.3e} s: {} steps ({} landed on stiffness jumps), {} force evaluations, {} capacitance builds",
+        "\n{:?}, {} modes, {}: {} steps ({} landed on stiffness jumps), {} force evaluations, {} capacitance builds",
+        s.integrator,
         s.retained_modes,
-        s.step_s,
+        s.step_s
+            .map_or_else(|| "adaptive steps".to_string(), |h| format!("step {h:.3e} s")),
         s.stats.steps,
         s.stats.landing_steps,
         s.stats.force_evaluations,
