@@ -46,6 +46,7 @@ fn settings(integrator: Integrator, step_s: Option<f64>) -> RunSettings {
         cutoff_hz: None,
         motor_torque_n_m: 4000.0,
         sample_rate_hz: 10_000.0,
+        start: Default::default(),
     }
 }
 

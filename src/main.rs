@@ -296,6 +296,7 @@ fn run_simulate(args: SimulateArgs) -> Result<(), CliError> {
         cutoff_hz: args.cutoff_hz,
         motor_torque_n_m: args.torque,
         sample_rate_hz: args.sample_rate,
+        start: run::Start::StaticEquilibrium,
     };
     println!("{}: {} DOF, {} meshes", model.name, model.n_dofs(), model.meshes.len());
     print!("{}", report::render_kinematics(model, &kinematics, args.rpm));

@@ -40,6 +40,7 @@ fn central_member_response_obeys_the_phasing_rule() {
         cutoff_hz: None,
         motor_torque_n_m: 100.0,
         sample_rate_hz: sample_rate,
+        start: Default::default(),
     };
     let mut rec = Recorder::with_modal();
     let sys =

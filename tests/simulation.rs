@@ -35,6 +35,7 @@ fn settings(stiffness: StiffnessModel, integrator: Integrator, duration_s: f64, 
         cutoff_hz: None,
         motor_torque_n_m: 4000.0,
         sample_rate_hz: 10_000.0,
+        start: Default::default(),
     }
 }
 
@@ -269,5 +270,63 @@ fn explicit_integrators_agree_on_the_reference() {
             worst / peak
         );
         assert!(summary.stats.landing_steps > 10);
+    }
+}
+
+/// Constant stiffness, torque applied as a step from rest: every integrator matches the
+/// analytic modal superposition q = sum_i phi_i f_i / w_i^2 (1 - e^{-z w t}(cos w_d t +
+/// z / sqrt(1 - z^2) sin w_d t)) in every mesh's transmission error.
+#[test]
+fn step_response_matches_modal_superposition() {
+    let (s, k) = reference();
+    let zeta: f64 = 0.02;
+    let base = {
+        let mut b = settings(StiffnessModel::Constant, Integrator::Newmark, 0.03, Some(2e-6));
+        b.start = run::Start::Rest;
+        b
+    };
+    let sys = geardyn::dynamics::system::ModalSystem::new(&s.model, &s.modal, None, &base.damping, 0.0).unwrap();
+    // The static modal deflection f_i / w_i^2: the first sample of a run started there.
+    let mut rec = geardyn::dynamics::record::Recorder::with_modal();
+    let mut static_run = base.clone();
+    static_run.start = run::Start::StaticEquilibrium;
+    static_run.duration_s = 1e-3;
+    run::run(&s.loaded.scenario, &s.model, &s.modal, &k, &static_run, &mut rec).unwrap();
+    let y_static = rec.y[0].clone();
+    let exact = |t: f64, m: usize| -> f64 {
+        let y: Vec<f64> = y_static
+            .iter()
+            .zip(&sys.omega2)
+            .map(|(ys, w2)| {
+                let w = w2.sqrt();
+                let wd = w * (1.0 - zeta * zeta).sqrt();
+                ys * (1.0
+                    - (-zeta * w * t).exp() * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin()))
+            })
+            .collect();
+        sys.b_columns[m].iter().zip(&y).map(|(b, y)| b * y).sum()
+    };
+    for integrator in [
+        Integrator::Newmark,
+        Integrator::GeneralizedAlpha { rho_inf: 0.9 },
+        Integrator::Dopri5 { rtol: 1e-8 },
+    ] {
+        let mut cfg = base.clone();
+        cfg.integrator = integrator;
+        let (_, r) = simulate(&s, &k, &cfg);
+        for m in [0, 1, 7] {
+            let te = r.te_of(m);
+            let peak = te.iter().fold(0.0f64, |p, x| p.max(x.abs()));
+            let worst =
+                r.t.iter()
+                    .zip(&te)
+                    .map(|(&t, &x)| (x - exact(t, m)).abs())
+                    .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-3 * peak,
+                "{integrator:?}, mesh {m}: {:.2e} of peak from modal superposition",
+                worst / peak
+            );
+        }
     }
 }

@@ -90,6 +90,19 @@ pub struct RunSettings {
     pub motor_torque_n_m: f64,
     /// Recording rate (Hz).
     pub sample_rate_hz: f64,
+    /// Initial state.
+    pub start: Start,
+}
+
+/// Where a run starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub enum Start {
+    /// The static equilibrium of the mean stiffness under the torques (no start-up transient
+    /// but that of the stiffness variation).
+    #[default]
+    StaticEquilibrium,
+    /// At rest and undeflected, the torques applied as a step at t = 0.
+    Rest,
 }
 
 /// What the observers see at each sample.
@@ -201,14 +214,18 @@ pub fn run(
         _ => Parameters::newmark(),
     };
     // Static equilibrium of the mean stiffness: y = f / w^2.
-    let y0: Vec<f64> = force.iter().zip(&sys.omega2).map(|(f, w2)| f / w2).collect();
+    let y_static: Vec<f64> = force.iter().zip(&sys.omega2).map(|(f, w2)| f / w2).collect();
+    let y0 = match settings.start {
+        Start::StaticEquilibrium => y_static.clone(),
+        Start::Rest => vec![0.0; sys.n_modes()],
+    };
     let static_te: Vec<f64> = {
         let mut d = vec![0.0; sys.n_meshes()];
-        sys.mesh_deflections(&y0, &mut d);
+        sys.mesh_deflections(&y_static, &mut d);
         d
     };
     let static_force: Vec<f64> = static_te.iter().zip(&sys.mesh_mean).map(|(d, k)| d * k).collect();
-    let scale = y0.iter().fold(0.0f64, |a, y| a.max(y.abs()));
+    let scale = y_static.iter().fold(0.0f64, |a, y| a.max(y.abs()));
     let mut stepper = Stepper::new(&sys, parameters, h);
     let mut state = stepper.initial(&drive, 0.0, y0, vec![0.0; sys.n_modes()]);
     let mut engine = match settings.integrator {
@@ -220,7 +237,8 @@ pub fn run(
     let mut tracker = Tracker::new(sys.n_meshes());
     let mut next_sample = 0.0;
     let mut samples_taken = 0usize;
-    let energy_bound = 1e8 * energy_of(&sys, &drive, &state).1.max(f64::MIN_POSITIVE);
+    let static_energy = 0.5 * y_static.iter().zip(&sys.omega2).map(|(y, w2)| w2 * y * y).sum::<f64>();
+    let energy_bound = 1e8 * static_energy.max(f64::MIN_POSITIVE);
     // Times within `eps` are the same instant (rounding of accumulated steps).
     let eps = 1e-9 * h;
     loop {
