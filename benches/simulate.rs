@@ -74,7 +74,68 @@ fn bevel_te_after(s: &Study, k: &Kinematics, settings: &RunSettings) -> (Vec<f64
     (te, wall)
 }
 
+/// Peak resident memory of this process so far (kB), from /proc (Linux).
+fn peak_rss_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    status
+        .lines()
+        .find(|l| l.starts_with("VmHWM:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+/// Cost growth with model size (81, 249, 1953 DOF) and memory against run length.
+fn scaling() {
+    println!("\nmemory against run length (reference, default integrator, no recorder; peak RSS of the process):");
+    let (s, k) = reference();
+    for duration in [0.2, 2.0] {
+        let mut cfg = settings(Integrator::Dopri5 { rtol: 1e-5 }, None);
+        cfg.duration_s = duration;
+        run::run(&s.loaded.scenario, &s.model, &s.modal, &k, &cfg, &mut ()).unwrap();
+        println!(
+            "  memory after a {duration} s run (no recorder): peak RSS {} kB",
+            peak_rss_kb().unwrap_or(0)
+        );
+    }
+    println!("\nscaling: 0.05 s simulated, default integrator (dopri5, rtol 1e-5), rectangular stiffness, 2 % damping");
+    let models = [
+        (None, "reference"),
+        (Some((4, 7)), "bevel + 4 x 7 planets"),
+        (Some((12, 24)), "bevel + 12 x 24 planets"),
+    ];
+    for (chain, label) in models {
+        let loaded = match chain {
+            None => scenario::load_reference().unwrap(),
+            Some((stages, planets)) => scenario::Loaded {
+                scenario: scenario::synthetic::planetary_chain(stages, planets),
+                source: scenario::Source {
+                    file: "synthetic".into(),
+                    text: String::new(),
+                },
+                warnings: Vec::new(),
+            },
+        };
+        let study = pipeline::study(loaded, &Default::default()).unwrap();
+        let k = Kinematics::new(&study.model, &study.modal).unwrap();
+        let mut cfg = settings(Integrator::Dopri5 { rtol: 1e-5 }, None);
+        cfg.duration_s = 0.05;
+        let started = Instant::now();
+        let summary = run::run(&study.loaded.scenario, &study.model, &study.modal, &k, &cfg, &mut ()).unwrap();
+        let wall = started.elapsed().as_secs_f64();
+        println!(
+            "  {label:<26} {:>5} DOF {:>3} meshes: {:.2} simulated s per wall s ({} steps)",
+            study.model.n_dofs(),
+            study.model.meshes.len(),
+            0.05 / wall,
+            summary.stats.steps
+        );
+    }
+}
+
 fn summary() {
+    scaling();
     let (s, k) = reference();
     let (reference, _) = bevel_te_after(&s, &k, &settings(Integrator::Newmark, Some(1e-6)));
     let peak = reference.iter().fold(0.0f64, |p, x| p.max(x.abs()));
