@@ -47,6 +47,7 @@ fn settings(integrator: Integrator, step_s: Option<f64>) -> RunSettings {
         motor_torque_n_m: 4000.0,
         sample_rate_hz: 10_000.0,
         start: Default::default(),
+        ste_amplitude_m: 0.0,
     }
 }
 

@@ -83,6 +83,10 @@ struct SimulateArgs {
     /// Motor torque [N m]; the balancing load acts on the output (last stage's carrier).
     #[arg(long, default_value_t = 4000.0)]
     torque: f64,
+    /// Static transmission error of every mesh: first-harmonic amplitude [um] in the mesh angle,
+    /// phased per planet like the stiffness.
+    #[arg(long, default_value_t = 0.0)]
+    ste_um: f64,
     /// Recording rate [Hz] of mesh forces and transmission errors.
     #[arg(long, default_value_t = 10000.0)]
     sample_rate: f64,
@@ -297,6 +301,7 @@ fn run_simulate(args: SimulateArgs) -> Result<(), CliError> {
         motor_torque_n_m: args.torque,
         sample_rate_hz: args.sample_rate,
         start: run::Start::StaticEquilibrium,
+        ste_amplitude_m: args.ste_um * 1e-6,
     };
     println!("{}: {} DOF, {} meshes", model.name, model.n_dofs(), model.meshes.len());
     print!("{}", report::render_kinematics(model, &kinematics, args.rpm));

@@ -34,6 +34,7 @@ fn drive(k: f64, shape: Shape, rad_s: f64, force: impl Fn(f64) -> f64 + Send + S
         cycles_per_input_rad: vec![1.0],
         speed: SpeedProfile::Constant { rad_s },
         force: Box::new(move |t, out| out[0] = force(t)),
+        transmission_error: Default::default(),
     }
 }
 
@@ -227,4 +228,29 @@ fn explicit_integrators_match_analytic_and_converge_through_jumps() {
         tight < 1e-5 && tight < coarse,
         "Dop853 through jumps: rtol 1e-5 -> {coarse:e}, 1e-9 -> {tight:e}"
     );
+}
+
+/// Static transmission error e = E cos(W t) on one mesh of constant stiffness k: the
+/// mesh force k (x - e) drives x'' + k x = k E cos(W t); from rest,
+/// x = k E / (k - W^2) (cos W t - cos w t).
+#[test]
+fn transmission_error_excitation_matches_the_analytic_response() {
+    use geardyn::dynamics::drive::TransmissionError;
+    let (w, big_w, amplitude) = (2.0 * PI * 60.0, 2.0 * PI * 35.0, 1e-5);
+    let k = w * w;
+    let sys = one_dof(k, 0.0);
+    let mut d = drive(k, Shape::Constant, big_w / (2.0 * PI), |_| 0.0);
+    d.transmission_error = TransmissionError {
+        harmonics: vec![vec![(amplitude, 0.0)]],
+        columns: vec![vec![1.0]],
+    };
+    let t_end = 0.15;
+    let mut stepper = Stepper::new(&sys, Parameters::newmark(), 1e-5);
+    let mut s = stepper.initial(&d, 0.0, vec![0.0], vec![0.0]);
+    while s.t < t_end - 1e-12 {
+        stepper.step(&d, &mut s, t_end);
+    }
+    let scale = k * amplitude / (k - big_w * big_w);
+    let exact = scale * ((big_w * t_end).cos() - (w * t_end).cos());
+    assert!((s.y[0] - exact).abs() < 1e-4 * scale.abs(), "{} vs {exact}", s.y[0]);
 }

@@ -41,6 +41,7 @@ fn central_member_response_obeys_the_phasing_rule() {
         motor_torque_n_m: 100.0,
         sample_rate_hz: sample_rate,
         start: Default::default(),
+        ste_amplitude_m: 0.0,
     };
     let mut rec = Recorder::with_modal();
     let sys =

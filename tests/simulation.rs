@@ -36,6 +36,7 @@ fn settings(stiffness: StiffnessModel, integrator: Integrator, duration_s: f64, 
         motor_torque_n_m: 4000.0,
         sample_rate_hz: 10_000.0,
         start: Default::default(),
+        ste_amplitude_m: 0.0,
     }
 }
 

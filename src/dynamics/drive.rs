@@ -71,6 +71,29 @@ impl SpeedProfile {
 /// A modal force law f(t).
 pub type ForceLaw = Box<dyn Fn(f64, &mut [f64]) + Send + Sync>;
 
+/// Static transmission error of the meshes: a displacement excitation e_m(x) along each
+/// line of action, so the mesh force is k_m (b_m^T q - e_m) (e.g. Ozguven & Houser 1988).
+/// In modal coordinates it adds the force B diag(k_m(t) e_m(t)).
+#[derive(Debug, Clone, Default)]
+pub struct TransmissionError {
+    /// Per mesh: harmonics (amplitude in m, phase in rad) of e in the mesh angle.
+    pub harmonics: Vec<Vec<(f64, f64)>>,
+    /// The columns of B (one per mesh), to turn mesh forces into modal forces.
+    pub columns: Vec<Vec<f64>>,
+}
+
+impl TransmissionError {
+    /// e_m at mesh angle `cycles` (already phased).
+    pub fn at(&self, m: usize, cycles: f64) -> f64 {
+        self.harmonics.get(m).map_or(0.0, |h| {
+            h.iter()
+                .enumerate()
+                .map(|(i, (a, p))| a * (2.0 * std::f64::consts::PI * (i + 1) as f64 * cycles + p).cos())
+                .sum()
+        })
+    }
+}
+
 /// Everything that drives the modal system.
 pub struct MeshDrive {
     pub laws: Vec<MeshStiffness>,
@@ -78,12 +101,19 @@ pub struct MeshDrive {
     pub cycles_per_input_rad: Vec<f64>,
     pub speed: SpeedProfile,
     pub force: ForceLaw,
+    pub transmission_error: TransmissionError,
 }
 
 impl MeshDrive {
     /// Mesh angle of mesh m at time t (cycles).
     pub fn cycles(&self, m: usize, t: f64) -> f64 {
         self.cycles_per_input_rad[m] * self.speed.angle(t)
+    }
+
+    /// Static transmission error of mesh m at time t (m), phased like its stiffness.
+    pub fn ste(&self, m: usize, t: f64) -> f64 {
+        self.transmission_error
+            .at(m, self.cycles(m, t) + self.laws[m].phase_cycles)
     }
 }
 
@@ -115,6 +145,13 @@ impl Drive for MeshDrive {
     }
 
     fn force(&self, t: f64, out: &mut [f64]) {
-        (self.force)(t, out)
+        (self.force)(t, out);
+        for (m, column) in self.transmission_error.columns.iter().enumerate() {
+            let e = self.ste(m, t);
+            if e != 0.0 {
+                let f = self.laws[m].at(self.cycles(m, t)) * e;
+                out.iter_mut().zip(column).for_each(|(o, b)| *o += b * f);
+            }
+        }
     }
 }

@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use super::drive::{MeshDrive, SpeedProfile};
+use super::drive::{MeshDrive, SpeedProfile, TransmissionError};
 use super::explicit::{Method, Segmented};
 use super::generalized_alpha::{Parameters, State, Stepper};
 use super::kinematics::Kinematics;
@@ -92,6 +92,8 @@ pub struct RunSettings {
     pub sample_rate_hz: f64,
     /// Initial state.
     pub start: Start,
+    /// Static transmission error of every mesh: first-harmonic amplitude (m) in the mesh angle.
+    pub ste_amplitude_m: f64,
 }
 
 /// Where a run starts.
@@ -198,6 +200,14 @@ pub fn run(
         cycles_per_input_rad: kinematics.mesh_hz_per_input_rad_s.clone(),
         speed: settings.speed,
         force: Box::new(move |_, out| out.copy_from_slice(&forcing)),
+        transmission_error: TransmissionError {
+            harmonics: vec![vec![(settings.ste_amplitude_m, 0.0)]; sys.n_meshes()],
+            columns: if settings.ste_amplitude_m != 0.0 {
+                sys.b_columns.clone()
+            } else {
+                Vec::new()
+            },
+        },
     };
     let h = settings
         .step_s
@@ -293,6 +303,12 @@ fn check(s: &RunSettings) -> Result<(), RunError> {
     positive(s.sample_rate_hz, "sample rate")?;
     if let Some(h) = s.step_s {
         positive(h, "step")?;
+    }
+    if !s.ste_amplitude_m.is_finite() {
+        return Err(RunError::Setting(format!(
+            "transmission error amplitude must be finite, found {}",
+            s.ste_amplitude_m
+        )));
     }
     if !s.motor_torque_n_m.is_finite() {
         return Err(RunError::Setting(format!(
@@ -467,7 +483,9 @@ fn emit(
     sys.mesh_deflections(&s.y, &mut te);
     let mut rate = vec![0.0; m];
     sys.mesh_deflections(&s.v, &mut rate);
-    let force: Vec<f64> = (0..m).map(|j| k[j] * te[j] + sys.mesh_damping[j] * rate[j]).collect();
+    let force: Vec<f64> = (0..m)
+        .map(|j| k[j] * (te[j] - drive.ste(j, s.t)) + sys.mesh_damping[j] * rate[j])
+        .collect();
     let (kinetic_j, strain_j) = energy_of(sys, drive, s);
     tracker.add(&te, &force);
     observer.on_sample(&Sample {
