@@ -65,10 +65,8 @@
 //! locking: faer 0.24 (`faer::matrix_free::eigen`). Sparse Cholesky with
 //! AMD ordering: faer (`faer::sparse::linalg::cholesky`).
 
-use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::linalg::evd::{ComputeEigenvectors, SelfAdjointEvdParams, self_adjoint_evd, self_adjoint_evd_scratch};
 use faer::matrix_free::LinOp;
 use faer::matrix_free::eigen::{PartialEigenParams, partial_self_adjoint_eigen, partial_self_adjoint_eigen_scratch};
 use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky};
@@ -549,32 +547,10 @@ fn dense_fallback(prep: &Prepared, keep: impl FnOnce(&[f64]) -> usize) -> Result
             a[(i, j)] = val[p] / (prep.d[i] * prep.d[j]);
         }
     }
-    // faer's default (divide-and-conquer) tridiagonal stage loses accuracy
-    // on chain-like matrices (residual ~5e-9 ||A|| at n = 300, where LAPACK
-    // and faer's QR algorithm reach ~1e-14): force the QR algorithm.
-    let mut params: SelfAdjointEvdParams = faer::Auto::<f64>::auto();
-    params.recursion_threshold = usize::MAX;
-    let par = Par::Seq;
-    let mut s = Diag::<f64>::zeros(n);
-    let mut u = Mat::<f64>::zeros(n, n);
-    let mut mem = MemBuffer::try_new(self_adjoint_evd_scratch::<f64>(
-        n,
-        ComputeEigenvectors::Yes,
-        par,
-        params.into(),
-    ))
-    .map_err(|e| PartialError::Numerical(format!("dense eigensolver workspace: {e:?}")))?;
-    self_adjoint_evd(
-        a.as_ref(),
-        s.as_mut(),
-        Some(u.as_mut()),
-        par,
-        MemStack::new(&mut mem),
-        params.into(),
-    )
-    .map_err(|e| PartialError::Numerical(format!("dense eigensolver: {e:?}")))?;
-    let s = s.column_vector();
-    let all: Vec<f64> = (0..n).map(|i| s[i]).collect();
+    // The QR tridiagonal path of the dense modal solve: faer's default divide-and-conquer
+    // stage loses accuracy on chain-like matrices (see `super::solve::symmetric_eigen`).
+    let (all, u) = super::solve::symmetric_eigen(a.as_ref())
+        .map_err(|e| PartialError::Numerical(format!("dense eigensolver: {e}")))?;
     let m = keep(&all).min(n);
     Ok(PartialModes {
         eigenvalues: all[..m].to_vec(),
