@@ -140,6 +140,7 @@ fn summary() {
     let (s, k) = reference();
     let (reference, _) = bevel_te_after(&s, &k, &settings(Integrator::Newmark, Some(1e-6)));
     let peak = reference.iter().fold(0.0f64, |p, x| p.max(x.abs()));
+    scipy_side_by_side(&s, &k, &reference);
     println!(
         "\nsummary: reference gearbox, 1000 rpm, rectangular mesh stiffness, 2 % damping, {DURATION_S} s simulated"
     );
@@ -179,5 +180,53 @@ fn summary() {
                 DURATION_S / wall
             );
         }
+    }
+}
+
+/// Exports the modal system and runs benches/scipy_simulate.py on it, when a Python with
+/// numpy and scipy is found (GEARDYN_PYTHON, else python3).
+fn scipy_side_by_side(s: &Study, k: &Kinematics, reference: &[f64]) {
+    use geardyn::dynamics::mesh_stiffness::Shape;
+    let cfg = settings(Integrator::Dopri5 { rtol: 1e-5 }, None);
+    let sys = geardyn::dynamics::system::ModalSystem::new(&s.model, &s.modal, None, &cfg.damping, 0.0).unwrap();
+    let laws = run::mesh_laws(&s.loaded.scenario, &s.model, &cfg).unwrap();
+    let force = run::static_force(&s.model, k, &sys, cfg.motor_torque_n_m);
+    let y0: Vec<f64> = force.iter().zip(&sys.omega2).map(|(f, w2)| f / w2).collect();
+    let contact: Vec<f64> = laws
+        .iter()
+        .map(|l| match l.shape {
+            Shape::Rectangular { contact_ratio, .. } => contact_ratio,
+            _ => 1.0,
+        })
+        .collect();
+    let samples = (DURATION_S * cfg.sample_rate_hz).round() as usize;
+    let json = serde_json::json!({
+        "omega2": sys.omega2, "damping": sys.damping, "b_columns": sys.b_columns, "mesh_mean": sys.mesh_mean,
+        "contact_ratio": contact, "phase_cycles": laws.iter().map(|l| l.phase_cycles).collect::<Vec<_>>(),
+        "cycles_per_input_rad": k.mesh_hz_per_input_rad_s,
+        "input_rad_s": 1000.0 * std::f64::consts::PI / 30.0, "modal_force": force, "y0": y0,
+        "sample_times": (0..=samples).map(|i| i as f64 / cfg.sample_rate_hz).collect::<Vec<_>>(),
+        "reference_bevel_te": reference, "skip_samples": (0.1 * cfg.sample_rate_hz).round() as usize,
+    });
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/geardyn_modal_system.json");
+    if std::fs::write(&path, json.to_string()).is_err() {
+        return;
+    }
+    let python = std::env::var("GEARDYN_PYTHON").unwrap_or_else(|_| "python3".into());
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/scipy_simulate.py");
+    println!("\nside by side: the same equations by scipy solve_ivp (RK45), rectangular stiffness evaluated at t:");
+    match std::process::Command::new(&python)
+        .arg(&script)
+        .arg(&path)
+        .arg("1e-4")
+        .arg("1e-6")
+        .output()
+    {
+        Ok(out) if out.status.success() => print!("{}", String::from_utf8_lossy(&out.stdout)),
+        Ok(out) => println!(
+            "  (skipped: {python} failed: {})",
+            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+        ),
+        Err(e) => println!("  (skipped: cannot run {python}: {e})"),
     }
 }

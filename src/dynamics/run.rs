@@ -340,7 +340,7 @@ fn check(s: &RunSettings) -> Result<(), RunError> {
 }
 
 /// Stiffness law of every mesh, phased per planet (Parker & Lin 2004).
-fn mesh_laws(scenario: &Scenario, model: &Model, settings: &RunSettings) -> Result<Vec<MeshStiffness>, RunError> {
+pub fn mesh_laws(scenario: &Scenario, model: &Model, settings: &RunSettings) -> Result<Vec<MeshStiffness>, RunError> {
     let mut laws = Vec::with_capacity(model.meshes.len());
     for mesh in &model.meshes {
         let spring = &model.springs[mesh.spring];
@@ -401,7 +401,7 @@ fn mesh_laws(scenario: &Scenario, model: &Model, settings: &RunSettings) -> Resu
 }
 
 /// Modal force of the motor torque and the load torque that balances it.
-fn static_force(model: &Model, kinematics: &Kinematics, sys: &ModalSystem, motor_torque: f64) -> Vec<f64> {
+pub fn static_force(model: &Model, kinematics: &Kinematics, sys: &ModalSystem, motor_torque: f64) -> Vec<f64> {
     let mut physical = vec![0.0; model.n_dofs()];
     let input = kinematics.input_body;
     let output = output_body(model);
