@@ -21,7 +21,9 @@ stages, described in a TOML scenario file (SI units, the unit in every key).\n\n
 Without a command, runs `modes` on the embedded reference scenario (the bucket wheel excavator gearbox, 81 DOF).\n\n\
 Examples:\n  geardyn modes                                  # reference gearbox, classified modes\n  \
 geardyn modes scenarios/lin_parker_1999_n4.toml\n  geardyn modes --json logs/modes.json --plots logs/plots --plot-modes 2-13\n  \
-geardyn modes --sensitivity --top 3"
+geardyn modes --sensitivity --top 3\n  \
+geardyn simulate --rpm 1000 --duration 0.3             # time response, per-mesh forces and TE\n  \
+geardyn simulate --rpm 600 --to-rpm 1500 --duration 2  # a linear run-up"
 )]
 struct Cli {
     #[command(subcommand)]
