@@ -331,3 +331,33 @@ fn step_response_matches_modal_superposition() {
         }
     }
 }
+
+/// Energy balance with Newmark: E(t) - E(0) = input work - dissipated + the work of the
+/// stiffness jumps, to round-off, with jumping stiffness, damping and transmission error.
+#[test]
+fn energy_balance_closes() {
+    let (s, k) = reference();
+    let mut cfg = settings(StiffnessModel::Rectangular, Integrator::Newmark, 0.05, Some(5e-6));
+    cfg.ste_amplitude_m = 5e-6;
+    cfg.mesh_damping_s = 1e-5;
+    let (_, r) = simulate(&s, &k, &cfg);
+    let energy: Vec<f64> = r.kinetic_j.iter().zip(&r.strain_j).map(|(a, b)| a + b).collect();
+    let scale = energy.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    let mut worst = 0.0f64;
+    let mut parametric = 0.0f64;
+    for (e, w) in energy.iter().zip(&r.work) {
+        let w = w.expect("Newmark reports the work");
+        let res = e - energy[0] - (w.input_j - w.dissipated_j + w.parametric_j);
+        worst = worst.max(res.abs());
+        parametric = parametric.max(w.parametric_j.abs());
+    }
+    let last = r.work.last().unwrap().unwrap();
+    assert!(
+        last.dissipated_j > 0.0 && parametric > 1e-6 * scale,
+        "terms exercised: {last:?}"
+    );
+    assert!(
+        worst < 1e-8 * scale,
+        "energy balance residual {worst:e} J against {scale:e} J"
+    );
+}

@@ -73,6 +73,18 @@ pub struct State {
     pub a: Vec<f64>,
 }
 
+/// Work done on the vibration since t = 0 (J per unit modal mass, i.e. J for
+/// mass-normalised modes): by the forces, by the dampers, and by the jumps of the mesh
+/// stiffness (1/2 dk delta^2 at each jump). With Newmark's rule the discrete balance
+/// E(t) - E(0) = input - dissipated + parametric holds to round-off (our derivation:
+/// with y and v advanced by the trapezoidal rule, dE = h v_mid . (f_mid - C v_mid)).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Work {
+    pub input_j: f64,
+    pub dissipated_j: f64,
+    pub parametric_j: f64,
+}
+
 /// Integrator statistics.
 #[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Stats {
@@ -93,6 +105,7 @@ pub struct Stepper<'a> {
     g: Vec<f64>,
     d: Vec<f64>,
     pub stats: Stats,
+    pub energy: Work,
     k_step: Vec<f64>,
     k_end: Vec<f64>,
     defl_start: Vec<f64>,
@@ -123,6 +136,7 @@ impl<'a> Stepper<'a> {
             g: vec![0.0; m * m],
             d: vec![0.0; n],
             stats: Stats::default(),
+            energy: Work::default(),
             k_step: vec![0.0; m],
             k_end: vec![0.0; m],
             defl_start: vec![0.0; m],
@@ -199,6 +213,13 @@ impl<'a> Stepper<'a> {
             .zip(&self.k_end)
             .zip(&self.sys.mesh_mean)
             .any(|((a, b), m)| (a - b).abs() > 1e-12 * m);
+        if changed && self.stats.steps > 0 {
+            // A jump at fixed displacement adds 1/2 (k+ - k-) delta^2 of strain energy.
+            self.sys.mesh_deflections(&s.y, &mut self.defl);
+            for j in 0..self.sys.n_meshes() {
+                self.energy.parametric_j += 0.5 * (self.k_step[j] - self.k_end[j]) * self.defl[j] * self.defl[j];
+            }
+        }
         self.jumped |= changed;
         drive.mesh_stiffness(t1 - inside, &mut self.k_end);
         if self.jumped {
@@ -258,6 +279,7 @@ impl<'a> Stepper<'a> {
         }
         self.prepare(h);
         self.woodbury_solve();
+        let v_old = s.v.clone();
         for i in 0..n {
             let a_new = self.solution[i];
             s.y[i] += h * s.v[i] + h * h * ((0.5 - beta) * s.a[i] + beta * a_new);
@@ -266,6 +288,26 @@ impl<'a> Stepper<'a> {
         }
         s.t = t1;
         self.stats.steps += 1;
+        self.account_work(&v_old, &s.v, h);
+    }
+
+    /// Input and dissipated work over a step, with the midpoint velocity and force.
+    fn account_work(&mut self, v_old: &[f64], v_new: &[f64], h: f64) {
+        let sys = self.sys;
+        let v_mid: Vec<f64> = v_old.iter().zip(v_new).map(|(a, b)| 0.5 * (a + b)).collect();
+        let input: f64 = (0..sys.n_modes())
+            .map(|i| 0.5 * (self.f_now[i] + self.f_next[i]) * v_mid[i])
+            .sum();
+        let mut dissipated: f64 = (0..sys.n_modes()).map(|i| sys.damping[i] * v_mid[i] * v_mid[i]).sum();
+        sys.mesh_deflections(&v_mid, &mut self.defl);
+        dissipated += self
+            .defl
+            .iter()
+            .zip(&sys.mesh_damping)
+            .map(|(d, c)| c * d * d)
+            .sum::<f64>();
+        self.energy.input_j += h * input;
+        self.energy.dissipated_j += h * dissipated;
     }
 
     /// D and G = B^T D^-1 B for step `h` (rebuilt only when h changes).

@@ -12,6 +12,8 @@ pub struct Recorder {
     pub mesh_stiffness: Vec<Vec<f64>>,
     pub kinetic_j: Vec<f64>,
     pub strain_j: Vec<f64>,
+    /// Work by forces, dampers and stiffness jumps since t = 0 (implicit integrators only).
+    pub work: Vec<Option<super::generalized_alpha::Work>>,
     /// Modal coordinates, kept only if `keep_modal` is set.
     pub y: Vec<Vec<f64>>,
     pub keep_modal: bool,
@@ -44,6 +46,7 @@ impl Observer for Recorder {
         self.mesh_stiffness.push(s.mesh_stiffness.to_vec());
         self.kinetic_j.push(s.kinetic_j);
         self.strain_j.push(s.strain_j);
+        self.work.push(s.work);
         if self.keep_modal {
             self.y.push(s.y.to_vec());
         }

@@ -120,6 +120,8 @@ pub struct Sample<'a> {
     /// Kinetic and strain energy of the vibration (J).
     pub kinetic_j: f64,
     pub strain_j: f64,
+    /// Work done since t = 0 by forces, dampers and stiffness jumps (implicit integrators).
+    pub work: Option<super::generalized_alpha::Work>,
 }
 
 /// One time loop, many observers: progress bars, recorders, loggers.
@@ -253,7 +255,11 @@ pub fn run(
     let eps = 1e-9 * h;
     loop {
         if state.t + eps >= next_sample {
-            let (kinetic, strain) = emit(&sys, &drive, &state, &mut tracker, observer);
+            let work = match &engine {
+                Engine::Implicit(stepper) => Some(stepper.energy),
+                Engine::Explicit(_) => None,
+            };
+            let (kinetic, strain) = emit(&sys, &drive, &state, work, eps, &mut tracker, observer);
             if !(kinetic + strain).is_finite() || kinetic + strain > energy_bound {
                 return Err(diverged(model, &sys, &state, kinetic + strain, energy_bound));
             }
@@ -450,11 +456,8 @@ fn default_step(sys: &ModalSystem, kinematics: &Kinematics, speed: &SpeedProfile
     by_mesh.min(by_mode).min(duration / 100.0)
 }
 
-/// Kinetic and strain energy of the vibration in a state.
-fn energy_of(sys: &ModalSystem, drive: &MeshDrive, s: &State) -> (f64, f64) {
-    let mut k = vec![0.0; sys.n_meshes()];
-    use super::generalized_alpha::Drive;
-    drive.mesh_stiffness(s.t, &mut k);
+/// Kinetic and strain energy of the vibration in a state, with mesh stiffnesses `k`.
+fn energy_of(sys: &ModalSystem, k: &[f64], s: &State) -> (f64, f64) {
     let mut d = vec![0.0; sys.n_meshes()];
     sys.mesh_deflections(&s.y, &mut d);
     let kinetic = 0.5 * s.v.iter().map(|v| v * v).sum::<f64>();
@@ -472,13 +475,18 @@ fn emit(
     sys: &ModalSystem,
     drive: &MeshDrive,
     s: &State,
+    work: Option<super::generalized_alpha::Work>,
+    eps: f64,
     tracker: &mut Tracker,
     observer: &mut dyn Observer,
 ) -> (f64, f64) {
     use super::generalized_alpha::Drive;
     let m = sys.n_meshes();
     let mut k = vec![0.0; m];
-    drive.mesh_stiffness(s.t, &mut k);
+    // The stiffness the state was integrated with: at a jump, the one before it (the
+    // jump's work is booked when the next step starts).
+    let t_k = if s.t > eps { s.t - eps } else { s.t };
+    drive.mesh_stiffness(t_k, &mut k);
     let mut te = vec![0.0; m];
     sys.mesh_deflections(&s.y, &mut te);
     let mut rate = vec![0.0; m];
@@ -486,7 +494,7 @@ fn emit(
     let force: Vec<f64> = (0..m)
         .map(|j| k[j] * (te[j] - drive.ste(j, s.t)) + sys.mesh_damping[j] * rate[j])
         .collect();
-    let (kinetic_j, strain_j) = energy_of(sys, drive, s);
+    let (kinetic_j, strain_j) = energy_of(sys, &k, s);
     tracker.add(&te, &force);
     observer.on_sample(&Sample {
         t: s.t,
@@ -497,6 +505,7 @@ fn emit(
         mesh_force_n: &force,
         kinetic_j,
         strain_j,
+        work,
     });
     (kinetic_j, strain_j)
 }
