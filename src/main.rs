@@ -109,7 +109,7 @@ enum IntegratorChoice {
     Dop853,
 }
 
-#[derive(Args, Default)]
+#[derive(Args)]
 struct ModesArgs {
     /// Scenario file (TOML). Default: the embedded reference, scenarios/bucket_wheel_excavator.toml.
     scenario: Option<PathBuf>,
@@ -168,15 +168,11 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Modes(args)) => run_modes(args),
         Some(Command::Simulate(args)) => run_simulate(args),
-        None => run_modes(ModesArgs {
-            rpm: 1000.0,
-            plot_modes: (1, 12),
-            modes_per_figure: 6,
-            top: 3,
-            stage_share: 0.9,
-            multiplicity_tolerance: 1e-6,
-            ..Default::default()
-        }),
+        // The defaults of `geardyn modes`, from the one place that defines them.
+        None => match Cli::parse_from(["geardyn", "modes"]).command {
+            Some(Command::Modes(args)) => run_modes(args),
+            _ => unreachable!("`geardyn modes` parses as the modes command"),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -133,12 +133,12 @@ pub fn split(model: &Model, exclude: &[usize]) -> (Vec<Subspace>, Vec<usize>) {
         }
         subspaces.push(Subspace {
             family: Family::TranslationalTilting { stage: s },
-            basis: dense(n, &tt),
+            basis: SparseBasis { n, columns: tt },
         });
         if !planet.is_empty() {
             subspaces.push(Subspace {
                 family: Family::Planet { stage: s },
-                basis: dense(n, &planet),
+                basis: SparseBasis { n, columns: planet },
             });
         }
     }
@@ -148,7 +148,7 @@ pub fn split(model: &Model, exclude: &[usize]) -> (Vec<Subspace>, Vec<usize>) {
         0,
         Subspace {
             family: Family::Rest,
-            basis: dense(n, &rest),
+            basis: SparseBasis { n, columns: rest },
         },
     );
     (subspaces, split_stages)
@@ -190,11 +190,4 @@ fn planet_harmonics(dofs: &[usize]) -> Vec<(usize, Vec<(usize, f64)>)> {
         }
     }
     out
-}
-
-fn dense(n: usize, columns: &[Vec<(usize, f64)>]) -> SparseBasis {
-    SparseBasis {
-        n,
-        columns: columns.to_vec(),
-    }
 }
