@@ -13,6 +13,9 @@ use geardyn::scenario;
 
 const DURATION_S: f64 = 0.5;
 
+/// A longer run: with [`DURATION_S`], the cost per simulated second, fixed costs aside.
+const LONG_S: f64 = 4.0;
+
 fn main() {
     divan::main();
     if !std::env::args().any(|a| a == "--test") {
@@ -64,35 +67,32 @@ fn logged_default_rates(bencher: divan::Bencher) {
 
 fn summary() {
     let (s, k) = reference();
-    let best = |options: Option<LogOptions>| {
+    // Best of 3 wall times (s) and the log size (bytes) of a run of `duration_s`.
+    let best = |options: Option<LogOptions>, duration_s: f64| {
         (0..3)
-            .map(|_| one_run(&s, &k, options))
+            .map(|_| run_for(&s, &k, options, duration_s))
             .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
     };
-    let (plain, _) = best(None);
-    println!("\nMCAP logging on the reference, {DURATION_S} s simulated at 1000 rpm (best of 3):");
-    println!("  no log:                 {:.3} s wall", plain);
+    let (short, long) = (DURATION_S, LONG_S);
+    println!("\nMCAP logging on the reference at 1000 rpm, default exact integrator (best of 3):");
+    let fixed = best(Some(LogOptions::default()), 1e-3).0 - best(None, 1e-3).0;
+    println!(
+        "  fixed cost of a log (file, provenance, modes.json attachment, finish): {:.1} ms",
+        fixed * 1e3
+    );
     for (label, options) in [
-        ("default (2 kHz, 3D 100 Hz)", LogOptions::default()),
+        ("default (2 kHz, states 500 Hz, 3D 100 Hz)", LogOptions::default()),
         (
-            "no 3D view (2 kHz)",
+            "no 3D view",
             LogOptions {
                 scene_rate_hz: 0.0,
                 ..LogOptions::default()
             },
         ),
         (
-            "meshes only (2 kHz)",
+            "meshes and energy only (2 kHz)",
             LogOptions {
                 state_rate_hz: 1e-9,
-                scene_rate_hz: 0.0,
-                ..LogOptions::default()
-            },
-        ),
-        (
-            "states only (500 Hz)",
-            LogOptions {
-                rate_hz: 1e-9,
                 scene_rate_hz: 0.0,
                 ..LogOptions::default()
             },
@@ -107,12 +107,33 @@ fn summary() {
             },
         ),
     ] {
-        let (wall, bytes) = best(Some(options));
+        let (plain_short, _) = best(None, short);
+        let (plain_long, _) = best(None, long);
+        let (logged_short, bytes_short) = best(Some(options), short);
+        let (logged_long, bytes_long) = best(Some(options), long);
+        // Per simulated second, from the difference of the two run lengths: the fixed
+        // costs (and the attachments' bytes) cancel.
+        let plain_rate = (plain_long - plain_short) / (long - short);
+        let logged_rate = (logged_long - logged_short) / (long - short);
+        println!("  {label}:");
         println!(
-            "  {label:<26} {wall:.3} s wall: overhead {:.0} % of the simulation, log {:.2} MB per simulated second",
-            100.0 * (wall - plain) / plain,
-            // The slope over a twice-as-long run: the attachments (scenario, modes) are a fixed part.
-            (run_for(&s, &k, Some(options), 2.0 * DURATION_S).1 - bytes) as f64 / DURATION_S / 1e6
+            "    {short} s run: {:.1} ms without log, {:.1} ms with: overhead {:.0} %",
+            plain_short * 1e3,
+            logged_short * 1e3,
+            100.0 * (logged_short - plain_short) / plain_short
+        );
+        println!(
+            "    {long} s run: {:.1} ms without log, {:.1} ms with: overhead {:.0} %",
+            plain_long * 1e3,
+            logged_long * 1e3,
+            100.0 * (logged_long - plain_long) / plain_long
+        );
+        println!(
+            "    per simulated second: {:.1} ms without log, {:.1} ms with: overhead {:.0} %; log {:.2} MB",
+            plain_rate * 1e3,
+            logged_rate * 1e3,
+            100.0 * (logged_rate - plain_rate) / plain_rate,
+            (bytes_long - bytes_short) as f64 / (long - short) / 1e6
         );
     }
 }

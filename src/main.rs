@@ -28,8 +28,8 @@ geardyn simulate --rpm 600 --to-rpm 1500 --duration 2  # a linear run-up\n  \
 geardyn runup --from-rpm 300 --to-rpm 1500 --duration 2   # Campbell, order tracks, resonances -> logs/runup-reference\n  \
 geardyn simulate --duration 0.5 --out logs/run.mcap   # MCAP log: open in Foxglove with docs/foxglove-layout.json\n  \
 geardyn inspect logs/run.mcap\n  \
-geardyn export logs/run.mcap --topic /meshes/bevel/pinion_wheel --csv logs/bevel.csv\n  \
-geardyn spectrum logs/run.mcap --topic /meshes/bevel/pinion_wheel   # peaks labelled: mesh harmonics, modes"
+geardyn export logs/run.mcap --topic /meshes.bevel.pinion_wheel --csv logs/bevel.csv\n  \
+geardyn spectrum logs/run.mcap --topic /meshes.bevel.pinion_wheel   # peaks labelled: mesh harmonics, modes"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -61,7 +61,7 @@ enum Command {
 struct SpectrumArgs {
     /// The MCAP log (of `geardyn simulate --out`).
     log: PathBuf,
-    /// Topic, e.g. /meshes/bevel/pinion_wheel (see `geardyn inspect`).
+    /// Topic or Foxglove message path into one, e.g. /meshes.bevel.pinion_wheel (see `geardyn inspect`).
     #[arg(long)]
     topic: String,
     /// Field of the topic. Default: force_n if the topic has it, else its first field.
@@ -88,7 +88,7 @@ struct InspectArgs {
 struct ExportArgs {
     /// The MCAP log.
     log: PathBuf,
-    /// Topic to export, e.g. /meshes/bevel/pinion_wheel (see `geardyn inspect`).
+    /// Topic to export, or a Foxglove message path into one: /meshes.bevel.pinion_wheel exports that mesh's fields (see `geardyn inspect`).
     #[arg(long)]
     topic: String,
     /// Write the CSV here instead of standard output.
@@ -257,12 +257,12 @@ struct SimulateArgs {
 /// How a run is logged to MCAP.
 #[derive(Args)]
 struct LogArgs {
-    /// Messages per simulated second on the mesh, drive and energy topics of the log [Hz]
+    /// Messages per simulated second on the /meshes and /energy topics of the log [Hz]
     /// (at most --sample-rate).
     #[arg(long, default_value_t = 2000.0)]
     log_rate: f64,
-    /// Messages per simulated second on the body, bearing and modal topics of the log [Hz]:
-    /// every DOF's displacement and velocity, ten times the data of the mesh topics.
+    /// Messages per simulated second on the /bodies, /bearings, /drive and /modal topics of
+    /// the log [Hz]: every DOF's displacement and velocity, ten times the data of /meshes.
     #[arg(long, default_value_t = 500.0)]
     state_rate: f64,
     /// Frames per simulated second of the 3D view in the log [Hz]; 0 for none.

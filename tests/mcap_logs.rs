@@ -142,15 +142,17 @@ fn the_official_python_reader_reads_and_validates_every_message() {
     let total: u64 = counts.values().map(|v| v.as_u64().unwrap()).sum();
     assert_eq!(report["validated"].as_u64().unwrap(), total);
     assert_eq!(report["statistics_message_count"].as_u64().unwrap(), total);
-    // 0.05 s at 4 kHz: 201 samples on every topic, the 3D view at 100 Hz: 6 frames.
-    assert_eq!(counts["/meshes/bevel/pinion_wheel"].as_u64(), Some(201));
-    assert_eq!(counts["/drive"].as_u64(), Some(201));
-    assert_eq!(counts["/energy"].as_u64(), Some(201));
+    // 0.05 s: meshes and energy at the 4 kHz log rate, 201 samples; bodies, bearings and
+    // drive at the default 500 Hz state rate, 26; the 3D view at 100 Hz, 6 frames.
+    for topic in ["/meshes", "/energy"] {
+        assert_eq!(counts[topic].as_u64(), Some(201), "{topic}");
+    }
+    for topic in ["/bodies", "/bearings", "/drive"] {
+        assert_eq!(counts[topic].as_u64(), Some(26), "{topic}");
+    }
     assert_eq!(counts["/scene"].as_u64(), Some(6));
+    assert_eq!(counts.len(), 6, "{counts:?}");
     assert_eq!(report["published_schema_checked"].as_u64(), Some(6));
-    // One topic per body (15) and per mesh (13) of the reference.
-    assert_eq!(counts.keys().filter(|t| t.starts_with("/bodies/")).count(), 15);
-    assert_eq!(counts.keys().filter(|t| t.starts_with("/meshes/")).count(), 13);
 
     // Provenance: enough to reproduce the run.
     let meta = &report["metadata"]["geardyn"];
@@ -208,7 +210,7 @@ fn export_gives_the_mesh_force_that_the_summary_reports() {
         "export",
         reference_log().to_str().unwrap(),
         "--topic",
-        "/meshes/bevel/pinion_wheel",
+        "/meshes.bevel.pinion_wheel",
         "--csv",
         csv.to_str().unwrap(),
     ]);
@@ -217,7 +219,7 @@ fn export_gives_the_mesh_force_that_the_summary_reports() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next(),
-        Some("log_time_s,stiffness_n_per_m,force_n,transmission_error_m,frequency_hz")
+        Some("log_time_s,stiffness_n_per_m,force_n,transmission_error_m")
     );
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
@@ -384,7 +386,7 @@ fn foreign_and_missing_files_get_a_clear_error() {
     assert_eq!(out.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains("no topic \"/nothing\"") && stderr.contains("/meshes/bevel/pinion_wheel"),
+        stderr.contains("no topic \"/nothing\"") && stderr.contains("/meshes"),
         "{stderr}"
     );
 }
@@ -416,7 +418,8 @@ fn the_shipped_foxglove_layout_plots_fields_that_the_log_has() {
         if let Some(paths) = panel["paths"].as_array() {
             for path in paths {
                 let value = path["value"].as_str().unwrap();
-                let (topic, field) = value.rsplit_once('.').unwrap();
+                // Foxglove's message path: the topic, then the field path after the first `.`.
+                let (topic, field) = value.split_once('.').unwrap();
                 assert!(topics.iter().any(|t| t == topic), "{id}: no topic {topic}");
                 let table = log.export(topic).unwrap();
                 assert!(
@@ -452,7 +455,7 @@ fn spectrum_of_a_logged_steady_run_labels_the_mesh_harmonics() {
         "spectrum",
         log.to_str().unwrap(),
         "--topic",
-        "/meshes/bevel/pinion_wheel",
+        "/meshes.bevel.pinion_wheel",
         "--json",
         json.to_str().unwrap(),
     ]);
@@ -503,4 +506,37 @@ fn spectrum_of_a_logged_steady_run_labels_the_mesh_harmonics() {
     ]);
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("has no field \"nope\""));
+}
+
+#[test]
+fn message_paths_mirror_the_model_names() {
+    let log = geardyn::output::log_reader::Log::open(reference_log()).unwrap();
+    let modes: Value = serde_json::from_slice(&log.attachment("modes.json").unwrap().unwrap()).unwrap();
+    let bodies = log.export("/bodies").unwrap();
+    // Every DOF `stage1.planet2.u` is the field `/bodies.stage1.planet2.u_m` (angles `_rad`),
+    // with its velocity beside it.
+    let dofs = modes["dofs"].as_array().unwrap();
+    assert_eq!(bodies.columns.len(), 2 * dofs.len());
+    for dof in dofs {
+        let dof = dof.as_str().unwrap();
+        let unit = if dof.ends_with("theta") { "rad" } else { "m" };
+        for field in [format!("{dof}_{unit}"), format!("{dof}_dot_{unit}_per_s")] {
+            assert!(bodies.columns.contains(&field), "no {field} in /bodies");
+        }
+    }
+    // A message path into the topic exports that object's fields, the same numbers.
+    let planet = log.export("/bodies.stage1.planet2").unwrap();
+    assert_eq!(planet.columns[0], "u_m");
+    assert_eq!(planet.columns.len(), 12);
+    assert_eq!(planet.column("u_m"), bodies.column("stage1.planet2.u_m"));
+    assert_eq!(planet.time_s, bodies.time_s);
+    // Down to one number.
+    let one = log.export("/meshes.stage1.sun_planet2.force_n").unwrap();
+    assert_eq!(one.columns, vec!["force_n".to_string()]);
+    assert_eq!(
+        one.column("force_n"),
+        log.export("/meshes").unwrap().column("stage1.sun_planet2.force_n")
+    );
+    let missing = log.export("/meshes.stage1.sun_planet9").unwrap_err().to_string();
+    assert!(missing.contains("stage1.sun_planet9"), "{missing}");
 }

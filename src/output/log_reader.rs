@@ -182,17 +182,38 @@ impl Log {
     }
 
     /// One topic's messages as a table: log time (s) and each numeric field, in the
-    /// order of the first message's fields.
-    pub fn export(&self, topic: &str) -> Result<Table, ReadError> {
+    /// order of the first message's fields. Nested objects are flattened into `.`-joined
+    /// column names. `path` is a topic, or a Foxglove message path into one
+    /// (`/meshes.bevel.pinion_wheel`): the fields below that object, named from there.
+    pub fn export(&self, path: &str) -> Result<Table, ReadError> {
+        let topic = path;
         let mut ids = Vec::new();
+        // The matched topic's length and the object path within its messages.
+        let mut matched: Option<(usize, Vec<String>)> = None;
         let mut topics = std::collections::BTreeSet::new();
         let mut table = Table::default();
+        let mut flat = Vec::new();
         let truncated = self.visit(|record| {
             match record {
                 Record::Channel(c) => {
                     topics.insert(c.topic.clone());
-                    if c.topic == topic && !ids.contains(&c.id) {
-                        ids.push(c.id);
+                    let within = if path == c.topic {
+                        Some(Vec::new())
+                    } else {
+                        path.strip_prefix(c.topic.as_str())
+                            .and_then(|rest| rest.strip_prefix('.'))
+                            .map(|rest| rest.split('.').map(String::from).collect())
+                    };
+                    if let Some(within) = within {
+                        // The longest topic that the path starts with.
+                        let longer = matched.as_ref().is_none_or(|(n, _)| c.topic.len() > *n);
+                        if longer {
+                            ids.clear();
+                            matched = Some((c.topic.len(), within));
+                        }
+                        if matched.as_ref().is_some_and(|(n, _)| *n == c.topic.len()) && !ids.contains(&c.id) {
+                            ids.push(c.id);
+                        }
                     }
                 }
                 Record::Message { header, data } if ids.contains(&header.channel_id) => {
@@ -205,19 +226,35 @@ impl Log {
                     };
                     let value: serde_json::Value =
                         serde_json::from_slice(&data).map_err(|e| bad(format!("not JSON: {e}")))?;
-                    let object = value.as_object().ok_or_else(|| bad("not a JSON object".into()))?;
-                    if table.columns.is_empty() {
-                        table.columns = object
-                            .iter()
-                            .filter(|(_, v)| v.is_number())
-                            .map(|(k, _)| k.clone())
-                            .collect();
+                    if !value.is_object() {
+                        return Err(bad("not a JSON object".into()));
                     }
-                    let row = table
-                        .columns
-                        .iter()
-                        .map(|k| object.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN))
-                        .collect();
+                    let within = matched.as_ref().map_or(&[][..], |(_, w)| &w[..]);
+                    let mut node = &value;
+                    for key in within {
+                        node = node
+                            .get(key)
+                            .ok_or_else(|| bad(format!("no field {:?} in the message", within.join("."))))?;
+                    }
+                    flat.clear();
+                    match node.as_f64() {
+                        Some(x) => flat.push((within.last().cloned().unwrap_or_default(), x)),
+                        None => flatten("", node, &mut flat),
+                    }
+                    if table.columns.is_empty() {
+                        table.columns = flat.iter().map(|(k, _)| k.clone()).collect();
+                    }
+                    let same_shape =
+                        flat.len() == table.columns.len() && flat.iter().zip(&table.columns).all(|((k, _), c)| k == c);
+                    let row = if same_shape {
+                        flat.iter().map(|(_, x)| *x).collect()
+                    } else {
+                        table
+                            .columns
+                            .iter()
+                            .map(|c| flat.iter().find(|(k, _)| k == c).map_or(f64::NAN, |(_, x)| *x))
+                            .collect()
+                    };
                     table.time_s.push(t_s);
                     table.rows.push(row);
                 }
@@ -234,6 +271,23 @@ impl Log {
         }
         table.truncated = truncated;
         Ok(table)
+    }
+}
+
+/// The numbers of a JSON value, named by their `.`-joined paths below `prefix`.
+fn flatten(prefix: &str, value: &serde_json::Value, out: &mut Vec<(String, f64)>) {
+    if let Some(object) = value.as_object() {
+        for (k, v) in object {
+            let name = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v.as_f64() {
+                Some(x) => out.push((name, x)),
+                None => flatten(&name, v, out),
+            }
+        }
     }
 }
 

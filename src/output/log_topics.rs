@@ -2,20 +2,23 @@
 //! scalars with the unit in the name, so Foxglove's Plot panel offers each one), their
 //! JSON schemas, and the formatting of their messages.
 //!
-//! | topic                | one per       | fields |
-//! |----------------------|---------------|--------|
-//! | `/bodies/<body>`     | body          | each coordinate (`u_m` ... `rho_z_m`, bevel `x_m` ... `theta_rad`) and its rate (`u_dot_m_per_s` ...) |
-//! | `/meshes/<mesh>`     | gear mesh     | `stiffness_n_per_m`, `force_n`, `transmission_error_m`, `frequency_hz` |
-//! | `/bearings/<body>`   | supported body| the force of each bearing spring (`u_n` ..., `rho_x_n`; `theta_n_m` for angles) |
-//! | `/drive`             | run           | `input_speed_rpm`, `input_speed_rad_s`, `motor_torque_n_m`, `load_torque_n_m`, `<body>_speed_rpm` |
-//! | `/energy`            | run           | `kinetic_j`, `strain_j`, and with the implicit integrators `input_work_j`, `dissipated_j`, `parametric_work_j`, `balance_error_j` |
-//! | `/modal`             | run           | `mode_NNN` modal coordinates (with modal projection, `--cutoff-hz`) |
-//! | `/scene`             | run           | `foxglove.SceneUpdate`: the 3D view ([`super::scene`]) |
+//! | topic       | fields (Foxglove message path after the topic) |
+//! |-------------|--------|
+//! | `/bodies`   | per body, each coordinate (`.stage1.planet2.u_m` ... `rho_z_m`, bevel `.pinion.x_m` ... `theta_rad`) and its rate (`u_dot_m_per_s` ...) |
+//! | `/meshes`   | per mesh (`.bevel.pinion_wheel`, `.stage1.sun_planet2` ...): `stiffness_n_per_m`, `force_n`, `transmission_error_m` |
+//! | `/bearings` | per supported body (`.stage1.sun` ...), the force of each bearing spring (`u_n` ..., `rho_x_n`; `theta_n_m` for angles) |
+//! | `/drive`    | `input_speed_rpm`, `input_speed_rad_s`, `motor_torque_n_m`, `load_torque_n_m`, `speed_rpm.<body>`, `mesh_frequency_hz.<mesh>` |
+//! | `/energy`   | `kinetic_j`, `strain_j`, and where the integrator accounts the work, `input_work_j`, `dissipated_j`, `parametric_work_j`, `balance_error_j` |
+//! | `/modal`    | `mode_NNN` modal coordinates (with modal projection, `--cutoff-hz`) |
+//! | `/scene`    | `foxglove.SceneUpdate`: the 3D view ([`super::scene`]) |
 //!
-//! Topic names are the model's names with `/` for `.` (Foxglove's message paths read a
-//! `.` as a field access), and mesh topics drop the `.mesh` of the spring name:
-//! body `stage1.planet2` is `/bodies/stage1/planet2`, mesh spring `stage1.mesh.sun_planet2`
-//! is `/meshes/stage1/sun_planet2`. Displacements and forces are the vibration about the
+//! One message per topic and sample holds the whole gearbox, nested by the model's names:
+//! body `stage1.planet2` is the object `stage1.planet2` of `/bodies`, so its displacement
+//! `u` plots as `/bodies.stage1.planet2.u_m`, the DOF `stage1.planet2.u` with the topic in
+//! front; mesh spring `stage1.mesh.sun_planet2` is `/meshes.stage1.sun_planet2`. One
+//! message per sample rather than one per body or mesh: the cost of an MCAP message
+//! (record, index entry, compressor call) is paid a few times per sample instead of
+//! forty (benches/logging.rs). Displacements and forces are the vibration about the
 //! nominal rotation (the rigid-body motion is the `/drive` speeds).
 
 use crate::model::{Model, SpringGroup};
@@ -23,17 +26,21 @@ use crate::model::{Model, SpringGroup};
 /// One scalar field of a topic.
 #[derive(Debug, Clone)]
 pub struct Field {
+    /// The path within the message, `.`-separated: `stage1.planet2.u_m`.
     pub name: String,
     pub description: String,
 }
 
-/// One channel of named scalars.
+/// One channel of named scalars, nested in objects by the `.`s of the field names.
 #[derive(Debug, Clone)]
 pub struct Topic {
     pub name: String,
-    /// Schema name, e.g. `geardyn.Mesh`.
+    /// Schema name, e.g. `geardyn.Meshes`.
     pub schema_name: String,
     pub fields: Vec<Field>,
+    /// The JSON text before each field's value: closing the objects of the previous
+    /// field that this one leaves, opening the ones it enters, and its key.
+    openings: Vec<String>,
 }
 
 impl Topic {
@@ -42,37 +49,48 @@ impl Topic {
             name,
             schema_name: schema_name.into(),
             fields: Vec::new(),
+            openings: Vec::new(),
         }
     }
 
+    /// Adds a field. Fields of one object must be added together (an object once left
+    /// is not re-entered): the message is written in one pass.
     fn field(&mut self, name: impl Into<String>, description: impl Into<String>) {
+        let name = name.into();
+        let opening = match self.fields.last() {
+            None => format!("{{{}", enter(&[], &name)),
+            Some(previous) => {
+                let shared = shared_objects(&previous.name, &name);
+                let left = objects(&previous.name).len() - shared;
+                let inside = objects(&name);
+                let reopened = (shared + 1..=inside.len()).any(|depth| {
+                    let prefix = &inside[..depth];
+                    self.fields.iter().any(|f| objects(&f.name).starts_with(prefix))
+                });
+                assert!(!reopened, "field {name} re-enters an object already closed");
+                format!("{},{}", "}".repeat(left), enter(&objects(&name)[..shared], &name))
+            }
+        };
+        self.openings.push(opening);
         self.fields.push(Field {
-            name: name.into(),
+            name,
             description: description.into(),
         });
     }
 
-    /// The JSON schema: an object of required numbers.
+    /// The JSON schema: nested objects of required numbers.
     pub fn schema(&self) -> String {
-        let properties: serde_json::Map<String, serde_json::Value> = self
-            .fields
-            .iter()
-            .map(|f| {
-                (
-                    f.name.clone(),
-                    serde_json::json!({"type": "number", "description": f.description}),
-                )
-            })
-            .collect();
-        let required: Vec<&str> = self.fields.iter().map(|f| f.name.as_str()).collect();
-        serde_json::json!({
-            "title": self.schema_name,
-            "type": "object",
-            "properties": properties,
-            "required": required,
-            "additionalProperties": false,
-        })
-        .to_string()
+        let mut root = object_schema(&self.schema_name);
+        for f in &self.fields {
+            let mut node = &mut root;
+            for part in objects(&f.name) {
+                node = child(node, part);
+            }
+            let leaf = leaf_of(&f.name);
+            node["properties"][leaf] = serde_json::json!({"type": "number", "description": f.description});
+            push_required(node, leaf);
+        }
+        root.to_string()
     }
 
     /// Formats `values` (one per field, all finite) as this topic's JSON message into `out`,
@@ -81,32 +99,93 @@ impl Topic {
     pub fn message(&self, values: &[f64], out: &mut String) {
         debug_assert_eq!(values.len(), self.fields.len());
         out.clear();
-        out.push('{');
         let mut number = zmij::Buffer::new();
-        for (i, (field, value)) in self.fields.iter().zip(values).enumerate() {
-            if i > 0 {
-                out.push(',');
-            }
-            // Field names are ASCII identifiers made here: no escaping needed.
-            out.push('"');
-            out.push_str(&field.name);
-            out.push_str("\":");
+        for (opening, value) in self.openings.iter().zip(values) {
+            out.push_str(opening);
             out.push_str(number.format(*value as f32));
         }
-        out.push('}');
+        match self.fields.last() {
+            Some(last) => {
+                for _ in 0..=objects(&last.name).len() {
+                    out.push('}');
+                }
+            }
+            None => out.push_str("{}"),
+        }
     }
 }
 
-/// Every topic of a run's log, grouped by what feeds it.
+/// The objects a field sits in: `stage1.planet2.u_m` -> [`stage1`, `planet2`].
+fn objects(name: &str) -> Vec<&str> {
+    let mut parts: Vec<&str> = name.split('.').collect();
+    parts.pop();
+    parts
+}
+
+fn leaf_of(name: &str) -> &str {
+    name.rsplit('.').next().unwrap_or(name)
+}
+
+/// How many enclosing objects two fields share.
+fn shared_objects(a: &str, b: &str) -> usize {
+    objects(a).iter().zip(objects(b)).take_while(|(x, y)| **x == *y).count()
+}
+
+/// Opens the objects of `name` below those in `inside`, then writes its key.
+/// Names are ASCII identifiers made here: no escaping needed.
+fn enter(inside: &[&str], name: &str) -> String {
+    let mut s = String::new();
+    for part in &objects(name)[inside.len()..] {
+        s.push_str(&format!("\"{part}\":{{"));
+    }
+    s.push_str(&format!("\"{}\":", leaf_of(name)));
+    s
+}
+
+fn object_schema(title: &str) -> serde_json::Value {
+    let mut o = serde_json::json!({
+        "type": "object",
+        "properties": {},
+        "required": [],
+        "additionalProperties": false,
+    });
+    if !title.is_empty() {
+        o["title"] = title.into();
+    }
+    o
+}
+
+fn push_required(node: &mut serde_json::Value, key: &str) {
+    if let Some(required) = node["required"].as_array_mut()
+        && !required.iter().any(|r| r == key)
+    {
+        required.push(key.into());
+    }
+}
+
+/// The object schema `key` inside `node`, made if new.
+fn child<'a>(node: &'a mut serde_json::Value, key: &str) -> &'a mut serde_json::Value {
+    if node["properties"].get(key).is_none() {
+        node["properties"][key] = object_schema("");
+        push_required(node, key);
+    }
+    &mut node["properties"][key]
+}
+
+/// Every topic of a run's log, with what feeds each field.
 #[derive(Debug, Clone)]
 pub struct TopicSet {
-    /// Per body: its topic and, per field pair, the DOF index.
-    pub bodies: Vec<(Topic, Vec<usize>)>,
-    pub meshes: Vec<Topic>,
-    /// Per supported body: its topic and the spring index of each field.
-    pub bearings: Vec<(Topic, Vec<usize>)>,
+    /// The DOF of each field pair (displacement, velocity) of `/bodies`.
+    pub bodies: Topic,
+    pub body_dofs: Vec<usize>,
+    /// Three fields per mesh, in the model's mesh order.
+    pub meshes: Topic,
+    /// The spring of each field of `/bearings`.
+    pub bearings: Topic,
+    pub bearing_springs: Vec<usize>,
     pub drive: Topic,
-    /// Bodies whose nominal speed `/drive` reports, in field order after the fixed fields.
+    /// Bodies whose nominal speed `/drive` reports, in field order after the fixed fields;
+    /// then one mesh frequency per mesh.
     pub drive_bodies: Vec<usize>,
     pub energy: Topic,
     pub modal: Option<Topic>,
@@ -117,79 +196,83 @@ fn unit_of(coordinate: &str) -> &'static str {
     if coordinate.starts_with("theta") { "rad" } else { "m" }
 }
 
-/// The mesh topic name of a mesh spring: `stage1.mesh.sun_planet2` -> `/meshes/stage1/sun_planet2`.
-pub fn mesh_topic(spring_name: &str) -> String {
-    format!("/meshes/{}", spring_name.replacen(".mesh.", ".", 1).replace('.', "/"))
+/// The message path of a mesh spring: `stage1.mesh.sun_planet2` -> `stage1.sun_planet2`.
+pub fn mesh_path(spring_name: &str) -> String {
+    spring_name.replacen(".mesh.", ".", 1)
 }
 
-/// A topic under `prefix` for a model name: `stage1.planet2` -> `/bodies/stage1/planet2`.
-fn topic_of(prefix: &str, name: &str) -> String {
-    format!("/{prefix}/{}", name.replace('.', "/"))
+/// Indices `0..names.len()` reordered so that names sharing their first component are
+/// together (in order of first appearance), keeping the order within each group.
+fn grouped(names: &[&str]) -> Vec<usize> {
+    let head = |n: &str| n.split('.').next().unwrap_or(n).to_string();
+    let mut heads: Vec<String> = Vec::new();
+    for n in names {
+        if !heads.contains(&head(n)) {
+            heads.push(head(n));
+        }
+    }
+    let mut order: Vec<usize> = (0..names.len()).collect();
+    order.sort_by_key(|&i| heads.iter().position(|h| *h == head(names[i])));
+    order
 }
 
 /// Builds the topic set of a model. `modal_modes`: the retained mode numbers (1-based)
 /// if the run uses modal projection.
 pub fn topics(model: &Model, drive_bodies: Vec<usize>, modal_modes: Option<&[usize]>) -> TopicSet {
-    let bodies = model
-        .bodies
-        .iter()
-        .map(|body| {
-            let mut topic = Topic::new(topic_of("bodies", &body.name), "geardyn.BodyMotion");
-            let dofs: Vec<usize> = body.dofs.iter().flatten().copied().collect();
-            for &d in &dofs {
-                let coordinate = model.dofs[d].name.rsplit('.').next().unwrap_or("q");
-                let unit = unit_of(coordinate);
-                topic.field(
-                    format!("{coordinate}_{unit}"),
-                    format!("vibration displacement {coordinate} about the nominal motion ({unit})"),
-                );
-                topic.field(
-                    format!("{coordinate}_dot_{unit}_per_s"),
-                    format!("vibration velocity of {coordinate} ({unit}/s)"),
-                );
-            }
-            (topic, dofs)
-        })
-        .collect();
-    let meshes = model
-        .meshes
-        .iter()
-        .map(|mesh| {
-            let mut topic = Topic::new(mesh_topic(&model.springs[mesh.spring].name), "geardyn.Mesh");
-            topic.field("stiffness_n_per_m", "mesh stiffness k_m(t) (N/m)");
-            topic.field(
-                "force_n",
-                "dynamic mesh force k_m (delta - e) + c_m delta' along the line of action (N)",
+    let mut bodies = Topic::new("/bodies".into(), "geardyn.Bodies");
+    let mut body_dofs = Vec::new();
+    let body_names: Vec<&str> = model.bodies.iter().map(|b| b.name.as_str()).collect();
+    for b in grouped(&body_names) {
+        let body = &model.bodies[b];
+        for &d in body.dofs.iter().flatten() {
+            let coordinate = model.dofs[d].name.rsplit('.').next().unwrap_or("q");
+            let unit = unit_of(coordinate);
+            bodies.field(
+                format!("{}.{coordinate}_{unit}", body.name),
+                format!(
+                    "vibration displacement {coordinate} of {} about the nominal motion ({unit})",
+                    body.name
+                ),
             );
-            topic.field(
-                "transmission_error_m",
-                "dynamic transmission error delta = b^T q along the line of action (m)",
+            bodies.field(
+                format!("{}.{coordinate}_dot_{unit}_per_s", body.name),
+                format!("vibration velocity of {coordinate} of {} ({unit}/s)", body.name),
             );
-            topic.field("frequency_hz", "nominal mesh frequency (Hz)");
-            topic
-        })
-        .collect();
-    let mut bearings: Vec<(Topic, Vec<usize>)> = Vec::new();
-    for (s, spring) in model.springs.iter().enumerate() {
-        if spring.group != SpringGroup::Bearing {
-            continue;
+            body_dofs.push(d);
         }
+    }
+    let mut meshes = Topic::new("/meshes".into(), "geardyn.Meshes");
+    for mesh in &model.meshes {
+        let path = mesh_path(&model.springs[mesh.spring].name);
+        meshes.field(format!("{path}.stiffness_n_per_m"), "mesh stiffness k_m(t) (N/m)");
+        meshes.field(
+            format!("{path}.force_n"),
+            "dynamic mesh force k_m (delta - e) + c_m delta' along the line of action (N)",
+        );
+        meshes.field(
+            format!("{path}.transmission_error_m"),
+            "dynamic transmission error delta = b^T q along the line of action (m)",
+        );
+    }
+    let mut bearings = Topic::new("/bearings".into(), "geardyn.Bearings");
+    let mut bearing_springs = Vec::new();
+    let bearing: Vec<usize> = (0..model.springs.len())
+        .filter(|&s| model.springs[s].group == SpringGroup::Bearing)
+        .collect();
+    let bearing_names: Vec<&str> = bearing.iter().map(|&s| model.springs[s].name.as_str()).collect();
+    for i in grouped(&bearing_names) {
+        let spring = &model.springs[bearing[i]];
         let (body, direction) = spring.name.rsplit_once(".bearing.").unwrap_or((&spring.name, "force"));
-        let topic_name = topic_of("bearings", body);
-        if bearings.last().is_none_or(|(t, _)| t.name != topic_name) {
-            bearings.push((Topic::new(topic_name, "geardyn.BearingForce"), Vec::new()));
-        }
-        let (topic, springs) = bearings.last_mut().expect("pushed above");
         let unit = if unit_of(direction) == "rad" { "n_m" } else { "n" };
-        topic.field(
-            format!("{direction}_{unit}"),
+        bearings.field(
+            format!("{body}.{direction}_{unit}"),
             format!(
                 "force of bearing spring {} = k b^T q ({})",
                 spring.name,
                 unit.replace('_', " ")
             ),
         );
-        springs.push(s);
+        bearing_springs.push(bearing[i]);
     }
     let mut drive = Topic::new("/drive".into(), "geardyn.Drive");
     drive.field("input_speed_rpm", "motor (input) speed (rpm)");
@@ -199,11 +282,17 @@ pub fn topics(model: &Model, drive_bodies: Vec<usize>, modal_modes: Option<&[usi
         "load_torque_n_m",
         "load torque on the output, balancing the motor (N m)",
     );
+    let drive_names: Vec<&str> = drive_bodies.iter().map(|&b| model.bodies[b].name.as_str()).collect();
+    let drive_bodies: Vec<usize> = grouped(&drive_names).into_iter().map(|i| drive_bodies[i]).collect();
     for &b in &drive_bodies {
-        let name = model.bodies[b].name.replace('.', "_");
+        let name = &model.bodies[b].name;
+        drive.field(format!("speed_rpm.{name}"), format!("nominal speed of {name} (rpm)"));
+    }
+    for mesh in &model.meshes {
+        let path = mesh_path(&model.springs[mesh.spring].name);
         drive.field(
-            format!("{name}_speed_rpm"),
-            format!("nominal speed of {} (rpm)", model.bodies[b].name),
+            format!("mesh_frequency_hz.{path}"),
+            format!("nominal mesh frequency of {path} (Hz)"),
         );
     }
     let mut energy = Topic::new("/energy".into(), "geardyn.Energy");
@@ -224,8 +313,10 @@ pub fn topics(model: &Model, drive_bodies: Vec<usize>, modal_modes: Option<&[usi
     });
     TopicSet {
         bodies,
+        body_dofs,
         meshes,
         bearings,
+        bearing_springs,
         drive,
         drive_bodies,
         energy,
@@ -245,4 +336,56 @@ pub fn add_work_fields(energy: &mut Topic) {
         "balance_error_j",
         "E(t) - E(0) - (input - dissipated + parametric): zero up to round-off (J)",
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn topic(fields: &[&str]) -> Topic {
+        let mut t = Topic::new("/t".into(), "T");
+        for f in fields {
+            t.field(*f, "");
+        }
+        t
+    }
+
+    #[test]
+    fn messages_nest_by_the_dots_of_the_field_names() {
+        let t = topic(&["a.x", "a.y", "b.c.z", "b.d.z", "e", "f.g.h.w"]);
+        let mut out = String::new();
+        t.message(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], &mut out);
+        let parsed: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(
+            parsed,
+            serde_json::json!({"a": {"x": 1.0, "y": 2.0}, "b": {"c": {"z": 3.0}, "d": {"z": 4.0}}, "e": 5.0, "f": {"g": {"h": {"w": 6.0}}}})
+        );
+        let schema: serde_json::Value = serde_json::from_str(&t.schema()).unwrap();
+        assert_eq!(schema["required"], serde_json::json!(["a", "b", "e", "f"]));
+        assert_eq!(
+            schema["properties"]["b"]["properties"]["d"]["required"],
+            serde_json::json!(["z"])
+        );
+        assert_eq!(
+            schema["properties"]["f"]["properties"]["g"]["properties"]["h"]["properties"]["w"]["type"],
+            "number"
+        );
+        let mut empty = String::new();
+        topic(&[]).message(&[], &mut empty);
+        assert_eq!(empty, "{}");
+    }
+
+    #[test]
+    #[should_panic(expected = "re-enters")]
+    fn an_object_cannot_be_reopened() {
+        topic(&["a.x", "b.y", "a.z"]);
+    }
+
+    #[test]
+    fn grouping_keeps_first_appearance_order() {
+        assert_eq!(
+            grouped(&["pinion", "stage1.sun", "motor", "stage1.ring", "stage2.sun"]),
+            vec![0, 1, 3, 2, 4]
+        );
+    }
 }

@@ -95,10 +95,11 @@ impl Provenance {
 /// Rates and looks of the log.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LogOptions {
-    /// Messages per simulated second on the mesh, drive and energy topics (Hz).
+    /// Messages per simulated second on the mesh and energy topics (Hz).
     pub rate_hz: f64,
-    /// Messages per simulated second on the body, bearing and modal topics (Hz): the
-    /// state of every DOF, ten times the numbers of the mesh topics.
+    /// Messages per simulated second on the body, bearing, drive and modal topics (Hz):
+    /// the state of every DOF, ten times the numbers of the mesh topics, and the drive,
+    /// which follows the speed profile.
     pub state_rate_hz: f64,
     /// Frames per simulated second of the 3D view (Hz); 0 for none.
     pub scene_rate_hz: f64,
@@ -128,9 +129,9 @@ pub enum Ending {
 }
 
 struct Channels {
-    bodies: Vec<Channel>,
-    meshes: Vec<Channel>,
-    bearings: Vec<Channel>,
+    bodies: Channel,
+    meshes: Channel,
+    bearings: Channel,
     drive: Channel,
     energy: Channel,
     modal: Option<Channel>,
@@ -495,21 +496,9 @@ impl Worker {
         }
         let add = |file: &mut LogFile, t: &Topic| file.add_json_channel(&t.name, &t.schema_name, &t.schema());
         let channels = Channels {
-            bodies: topics
-                .bodies
-                .iter()
-                .map(|(t, _)| add(&mut self.file, t))
-                .collect::<Result<_, _>>()?,
-            meshes: topics
-                .meshes
-                .iter()
-                .map(|t| add(&mut self.file, t))
-                .collect::<Result<_, _>>()?,
-            bearings: topics
-                .bearings
-                .iter()
-                .map(|(t, _)| add(&mut self.file, t))
-                .collect::<Result<_, _>>()?,
+            bodies: add(&mut self.file, &topics.bodies)?,
+            meshes: add(&mut self.file, &topics.meshes)?,
+            bearings: add(&mut self.file, &topics.bearings)?,
             drive: add(&mut self.file, &topics.drive)?,
             energy: add(&mut self.file, &topics.energy)?,
             modal: topics.modal.as_ref().map(|t| add(&mut self.file, t)).transpose()?,
@@ -593,62 +582,52 @@ impl Worker {
         let energy = s.kinetic_j + s.strain_j;
         let e0 = *self.energy_at_start.get_or_insert(energy);
         let (text, values) = (&mut self.text, &mut self.values);
+        let speed_rad_s = speed.speed(s.t);
         if due.state {
-            for ((topic, dofs), &ch) in topics.bodies.iter().zip(&channels.bodies) {
-                values.clear();
-                for &d in dofs {
-                    values.push(q[d]);
-                    values.push(qd[d]);
-                }
-                topic.message(values, text);
-                self.file.write(ch, s.t, text)?;
+            values.clear();
+            for &d in &topics.body_dofs {
+                values.push(q[d]);
+                values.push(qd[d]);
             }
-            for ((topic, springs), &ch) in topics.bearings.iter().zip(&channels.bearings) {
-                values.clear();
-                values.extend(springs.iter().map(|&i| {
-                    let spring = &self.model.springs[i];
-                    spring.stiffness * spring.deflection(|d| q[d])
-                }));
-                topic.message(values, text);
-                self.file.write(ch, s.t, text)?;
-            }
+            topics.bodies.message(values, text);
+            self.file.write(channels.bodies, s.t, text)?;
+            values.clear();
+            values.extend(topics.bearing_springs.iter().map(|&i| {
+                let spring = &self.model.springs[i];
+                spring.stiffness * spring.deflection(|d| q[d])
+            }));
+            topics.bearings.message(values, text);
+            self.file.write(channels.bearings, s.t, text)?;
             if let (Some(topic), Some(ch)) = (&topics.modal, channels.modal) {
                 topic.message(&s.y, text);
                 self.file.write(ch, s.t, text)?;
             }
-        }
-        if due.log {
-            let speed_rad_s = speed.speed(s.t);
-            for (m, (topic, &ch)) in topics.meshes.iter().zip(&channels.meshes).enumerate() {
-                values.clear();
-                values.extend([
-                    s.mesh_stiffness[m],
-                    s.mesh_force_n[m],
-                    s.transmission_error_m[m],
-                    self.kinematics.mesh_hz_per_input_rad_s[m] * speed_rad_s,
-                ]);
-                topic.message(values, text);
-                self.file.write(ch, s.t, text)?;
-            }
+            // The drive follows the speed profile, slow beside the vibration: at the state rate.
             let output = output_body(&self.model);
             let load = match self.kinematics.speed_ratio[output] {
                 Some(r) if r != 0.0 => -self.motor_torque_n_m / r,
                 _ => 0.0,
             };
+            let rpm = 30.0 / std::f64::consts::PI;
             values.clear();
-            values.extend([
-                speed_rad_s * 30.0 / std::f64::consts::PI,
-                speed_rad_s,
-                self.motor_torque_n_m,
-                load,
-            ]);
+            values.extend([speed_rad_s * rpm, speed_rad_s, self.motor_torque_n_m, load]);
             values.extend(
-                topics.drive_bodies.iter().map(|&b| {
-                    self.kinematics.speed_ratio[b].unwrap_or(0.0) * speed_rad_s * 30.0 / std::f64::consts::PI
-                }),
+                topics
+                    .drive_bodies
+                    .iter()
+                    .map(|&b| self.kinematics.speed_ratio[b].unwrap_or(0.0) * speed_rad_s * rpm),
             );
+            values.extend(self.kinematics.mesh_hz_per_input_rad_s.iter().map(|r| r * speed_rad_s));
             topics.drive.message(values, text);
             self.file.write(channels.drive, s.t, text)?;
+        }
+        if due.log {
+            values.clear();
+            for m in 0..s.mesh_force_n.len() {
+                values.extend([s.mesh_stiffness[m], s.mesh_force_n[m], s.transmission_error_m[m]]);
+            }
+            topics.meshes.message(values, text);
+            self.file.write(channels.meshes, s.t, text)?;
             values.clear();
             values.extend([s.kinetic_j, s.strain_j]);
             if topics.energy.fields.len() > 2 {

@@ -1,4 +1,4 @@
-//! An MCAP file of JSON channels that is never left unreadable.
+//! An MCAP file of JSON channels that is never left unreadable, written on its own thread.
 //!
 //! zstd-compressed chunks with message indexes and a summary (the `mcap` crate's
 //! defaults). Chunks are closed and the file flushed at least every [`FLUSH_INTERVAL`] of
@@ -6,11 +6,20 @@
 //! before the last flush readable by a streaming reader. [`LogFile::finish`] writes the
 //! summary and footer; it runs on a normal end, on divergence and on Ctrl-C (the caller's
 //! duty), and as a last resort when the value is dropped.
+//!
+//! [`LogFile`] is a handle: it numbers the schemas, channels and messages itself and hands
+//! them, in batches, to a writer thread that owns the `mcap` writer. Compression (most of
+//! a log's cost) then runs beside whatever formats the messages, so a log keeps up with a
+//! fast simulation on two cores (benches/logging.rs). A write error on that thread is
+//! returned by the next call on the handle, and by [`LogFile::finish`].
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, sync_channel};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use mcap::records::{MessageHeader, Metadata};
@@ -21,6 +30,13 @@ pub const FLUSH_INTERVAL: Duration = Duration::from_millis(250);
 
 /// Target size of an uncompressed chunk (bytes): small enough that a crash loses little.
 const CHUNK_BYTES: u64 = 256 * 1024;
+
+/// Message bytes handed to the writer thread at once.
+const BATCH_BYTES: usize = 64 * 1024;
+
+/// Batches queued before the handle waits for the writer thread (backpressure: at most
+/// a few MB in flight).
+const QUEUE: usize = 32;
 
 #[derive(Debug, thiserror::Error)]
 #[error("MCAP log {}: {reason}", path.display())]
@@ -35,15 +51,52 @@ pub struct Channel {
     id: u16,
 }
 
+/// Messages on their way to the writer thread: their texts back to back, and per
+/// message its channel, sequence number, time (ns) and end offset in `bytes`.
+#[derive(Default)]
+struct Batch {
+    bytes: Vec<u8>,
+    messages: Vec<(u16, u32, u64, usize)>,
+}
+
+/// What the handle asks of the writer thread, in order.
+enum Command {
+    Schema {
+        id: u16,
+        name: String,
+        schema: String,
+    },
+    Channel {
+        id: u16,
+        schema_id: u16,
+        topic: String,
+    },
+    Messages(Batch),
+    Metadata(Metadata),
+    Attachment {
+        name: String,
+        media_type: String,
+        data: Vec<u8>,
+    },
+    Flush,
+}
+
 pub struct LogFile {
     path: PathBuf,
-    writer: Option<Writer<BufWriter<File>>>,
+    sender: Option<SyncSender<Command>>,
+    writer: Option<JoinHandle<()>>,
+    /// The first error of the writer thread.
+    error: Arc<Mutex<Option<String>>>,
+    next_schema: u16,
+    next_channel: u16,
     sequence: u32,
-    last_flush: Instant,
+    batch: Batch,
+    last_send: Instant,
 }
 
 impl LogFile {
-    /// Creates (or replaces) the file, making its directory if needed.
+    /// Creates (or replaces) the file, making its directory if needed, and starts its
+    /// writer thread.
     pub fn create(path: &Path) -> Result<Self, LogError> {
         let err = |reason: String| LogError {
             path: path.to_path_buf(),
@@ -58,18 +111,30 @@ impl LogFile {
             // zstd level 1: most of the ratio of the default level at a fraction of its cost.
             .compression_level(1)
             .chunk_size(Some(CHUNK_BYTES))
-            // Compress on the writer's own thread: the log already runs beside the time
-            // loop, and zstd's worker pool only adds locking on small chunks.
+            // Compress on the writer thread itself: zstd's own worker pool would wait for
+            // whole 256 KiB chunks anyway.
             .compression_threads(0)
             .profile("")
             .library(format!("geardyn {}", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::new(file))
+            .create(BufWriter::with_capacity(1 << 20, file))
             .map_err(|e| err(e.to_string()))?;
+        let (sender, receiver) = sync_channel(QUEUE);
+        let error = Arc::new(Mutex::new(None));
+        let thread_error = error.clone();
+        let thread = std::thread::Builder::new()
+            .name("mcap-write".into())
+            .spawn(move || serve(writer, receiver, &thread_error))
+            .map_err(|e| err(format!("cannot start the log writer thread: {e}")))?;
         Ok(Self {
             path: path.to_path_buf(),
-            writer: Some(writer),
+            sender: Some(sender),
+            writer: Some(thread),
+            error,
+            next_schema: 1,
+            next_channel: 0,
             sequence: 0,
-            last_flush: Instant::now(),
+            batch: Batch::default(),
+            last_send: Instant::now(),
         })
     }
 
@@ -77,96 +142,221 @@ impl LogFile {
         &self.path
     }
 
-    fn err(&self, e: impl std::fmt::Display) -> LogError {
+    fn err(&self, reason: impl Into<String>) -> LogError {
         LogError {
             path: self.path.clone(),
-            reason: e.to_string(),
+            reason: reason.into(),
         }
     }
 
-    fn writer(&mut self) -> Result<&mut Writer<BufWriter<File>>, LogError> {
-        let path = self.path.clone();
-        self.writer.as_mut().ok_or(LogError {
-            path,
-            reason: "the log is already finished".into(),
-        })
+    /// The writer thread's first error, if it had one.
+    fn thread_error(&self) -> Option<LogError> {
+        let reason = self.error.lock().ok()?.clone()?;
+        Some(self.err(reason))
+    }
+
+    fn send(&mut self, command: Command) -> Result<(), LogError> {
+        if let Some(e) = self.thread_error() {
+            return Err(e);
+        }
+        let Some(sender) = &self.sender else {
+            return Err(self.err("the log is already finished"));
+        };
+        if sender.send(command).is_err() {
+            return Err(self
+                .thread_error()
+                .unwrap_or_else(|| self.err("the log writer thread stopped")));
+        }
+        Ok(())
+    }
+
+    /// Hands the pending messages to the writer thread.
+    fn send_batch(&mut self) -> Result<(), LogError> {
+        self.last_send = Instant::now();
+        if self.batch.messages.is_empty() {
+            return Ok(());
+        }
+        let batch = std::mem::take(&mut self.batch);
+        self.send(Command::Messages(batch))
     }
 
     /// Adds a channel `topic` whose messages follow the JSON schema `schema` named `schema_name`.
     pub fn add_json_channel(&mut self, topic: &str, schema_name: &str, schema: &str) -> Result<Channel, LogError> {
-        let w = self.writer()?;
-        let schema_id = w
-            .add_schema(schema_name, "jsonschema", schema.as_bytes())
-            .map_err(|e| e.to_string());
-        let id = schema_id.and_then(|s| {
-            w.add_channel(s, topic, "json", &BTreeMap::new())
-                .map_err(|e| e.to_string())
-        });
-        id.map(|id| Channel { id }).map_err(|e| self.err(e))
+        let (schema_id, id) = (self.next_schema, self.next_channel);
+        // Records reach the file in order: the channel before any of its messages.
+        self.send_batch()?;
+        self.send(Command::Schema {
+            id: schema_id,
+            name: schema_name.into(),
+            schema: schema.into(),
+        })?;
+        self.send(Command::Channel {
+            id,
+            schema_id,
+            topic: topic.into(),
+        })?;
+        self.next_schema += 1;
+        self.next_channel += 1;
+        Ok(Channel { id })
     }
 
     /// Writes one JSON message at simulated time `t_s` (log and publish time, in ns).
     pub fn write(&mut self, channel: Channel, t_s: f64, json: &str) -> Result<(), LogError> {
         let ns = (t_s.max(0.0) * 1e9).round() as u64;
-        let header = MessageHeader {
-            channel_id: channel.id,
-            sequence: self.sequence,
-            log_time: ns,
-            publish_time: ns,
-        };
+        self.batch.bytes.extend_from_slice(json.as_bytes());
+        self.batch
+            .messages
+            .push((channel.id, self.sequence, ns, self.batch.bytes.len()));
         self.sequence = self.sequence.wrapping_add(1);
-        let result = self.writer()?.write_to_known_channel(&header, json.as_bytes());
-        result.map_err(|e| self.err(e))?;
-        // The clock is read every 64 messages: often enough for FLUSH_INTERVAL.
-        if self.sequence % 64 == 0 && self.last_flush.elapsed() >= FLUSH_INTERVAL {
-            self.flush()?;
+        // A slow run still reaches the file within the flush interval.
+        if self.batch.bytes.len() >= BATCH_BYTES || self.last_send.elapsed() >= FLUSH_INTERVAL / 2 {
+            self.send_batch()?;
         }
         Ok(())
     }
 
     /// Closes the current chunk and pushes everything written so far to the file.
     pub fn flush(&mut self) -> Result<(), LogError> {
-        self.last_flush = Instant::now();
-        let result = self.writer()?.flush();
-        result.map_err(|e| self.err(e))
+        self.send_batch()?;
+        self.send(Command::Flush)
     }
 
     /// A metadata record: a named map of strings.
     pub fn metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<(), LogError> {
-        let record = Metadata {
+        self.send_batch()?;
+        self.send(Command::Metadata(Metadata {
             name: name.into(),
             metadata: entries,
-        };
-        let result = self.writer()?.write_metadata(&record);
-        result.map_err(|e| self.err(e))
+        }))
     }
 
     /// An attachment: a named file carried inside the log.
     pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8]) -> Result<(), LogError> {
-        let attachment = Attachment {
-            log_time: 0,
-            create_time: 0,
+        self.send_batch()?;
+        self.send(Command::Attachment {
             name: name.into(),
             media_type: media_type.into(),
-            data: std::borrow::Cow::Borrowed(data),
-        };
-        let result = self.writer()?.attach(&attachment);
-        result.map_err(|e| self.err(e))
+            data: data.to_vec(),
+        })
     }
 
-    /// Writes the summary section and footer and closes the file. Idempotent.
+    /// Writes the summary section and footer and closes the file; waits for the writer
+    /// thread. Idempotent. Returns the first write error, if any.
     pub fn finish(&mut self) -> Result<(), LogError> {
-        if let Some(mut writer) = self.writer.take() {
-            writer.finish().map_err(|e| self.err(e))?;
-            let mut inner = writer.into_inner();
-            std::io::Write::flush(&mut inner).map_err(|e| self.err(e))?;
+        let sent = if self.sender.is_some() {
+            self.send_batch()
+        } else {
+            Ok(())
+        };
+        // Closing the queue tells the writer thread to finish the file.
+        self.sender = None;
+        let joined = match self.writer.take().map(|w| w.join()) {
+            Some(Err(_)) => Err(self.err("the log writer thread panicked")),
+            _ => Ok(()),
+        };
+        match self.thread_error() {
+            Some(e) => Err(e),
+            None => sent.and(joined),
         }
-        Ok(())
     }
 }
 
 impl Drop for LogFile {
     fn drop(&mut self) {
         let _ = self.finish();
+    }
+}
+
+/// The writer thread: applies commands until the handle closes the queue, flushing at
+/// least every [`FLUSH_INTERVAL`], then finishes the file (also after an error, so that
+/// what was written stays readable).
+fn serve(mut writer: Writer<BufWriter<File>>, commands: Receiver<Command>, error: &Mutex<Option<String>>) {
+    let mut last_flush = Instant::now();
+    let mut unflushed = false;
+    let mut failed = false;
+    loop {
+        let command = match commands.recv_timeout(FLUSH_INTERVAL) {
+            Ok(c) => Some(c),
+            Err(RecvTimeoutError::Timeout) => None,
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        if failed {
+            continue;
+        }
+        let result = match command {
+            Some(c) => {
+                unflushed = true;
+                apply(&mut writer, c)
+            }
+            None => Ok(()),
+        };
+        let due = unflushed && last_flush.elapsed() >= FLUSH_INTERVAL;
+        let result = result.and_then(|_| {
+            if due {
+                last_flush = Instant::now();
+                unflushed = false;
+                writer.flush().map_err(|e| e.to_string())
+            } else {
+                Ok(())
+            }
+        });
+        if let Err(reason) = result {
+            record(error, reason);
+            failed = true;
+        }
+    }
+    let finished = writer.finish().map_err(|e| e.to_string()).and_then(|_| {
+        let mut inner = writer.into_inner();
+        std::io::Write::flush(&mut inner).map_err(|e| e.to_string())
+    });
+    if let Err(reason) = finished {
+        record(error, reason);
+    }
+}
+
+fn record(error: &Mutex<Option<String>>, reason: String) {
+    if let Ok(mut slot) = error.lock() {
+        slot.get_or_insert(reason);
+    }
+}
+
+fn apply(writer: &mut Writer<BufWriter<File>>, command: Command) -> Result<(), String> {
+    let e = |e: mcap::McapError| e.to_string();
+    match command {
+        Command::Schema { id, name, schema } => writer
+            .add_schema_with_id(id, &name, "jsonschema", schema.as_bytes())
+            .map(|_| ())
+            .map_err(e),
+        Command::Channel { id, schema_id, topic } => writer
+            .add_channel_with_id(id, schema_id, &topic, "json", &BTreeMap::new())
+            .map(|_| ())
+            .map_err(e),
+        Command::Messages(batch) => {
+            let mut start = 0;
+            for &(channel_id, sequence, ns, end) in &batch.messages {
+                let header = MessageHeader {
+                    channel_id,
+                    sequence,
+                    log_time: ns,
+                    publish_time: ns,
+                };
+                writer
+                    .write_to_known_channel(&header, &batch.bytes[start..end])
+                    .map_err(e)?;
+                start = end;
+            }
+            Ok(())
+        }
+        Command::Metadata(record) => writer.write_metadata(&record).map_err(e),
+        Command::Attachment { name, media_type, data } => writer
+            .attach(&Attachment {
+                log_time: 0,
+                create_time: 0,
+                name,
+                media_type,
+                data: std::borrow::Cow::Owned(data),
+            })
+            .map_err(e),
+        Command::Flush => writer.flush().map_err(e),
     }
 }
