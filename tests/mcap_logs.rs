@@ -56,13 +56,14 @@ fn python() -> &'static Path {
     })
 }
 
-/// Foxglove's published JSON schema of foxglove.SceneUpdate, from the npm registry.
-fn published_scene_schema() -> &'static Path {
-    static SCHEMA: OnceLock<PathBuf> = OnceLock::new();
-    SCHEMA.get_or_init(|| {
+/// Foxglove's published JSON schemas of foxglove.SceneUpdate and foxglove.FrameTransforms,
+/// from the npm registry.
+fn published_schemas() -> &'static [PathBuf; 2] {
+    static SCHEMAS: OnceLock<[PathBuf; 2]> = OnceLock::new();
+    SCHEMAS.get_or_init(|| {
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("foxglove-schemas");
-        let out = dir.join("SceneUpdate.json");
-        if !out.exists() {
+        let out = [dir.join("SceneUpdate.json"), dir.join("FrameTransforms.json")];
+        if !out.iter().all(|p| p.exists()) {
             std::fs::create_dir_all(&dir).unwrap();
             run_ok(
                 Command::new("npm")
@@ -81,7 +82,9 @@ fn published_scene_schema() -> &'static Path {
                     .args([
                         "-e",
                         "const s = require('./package/dist/jsonschema/index.js'); \
-                         require('fs').writeFileSync('SceneUpdate.json', JSON.stringify(s.SceneUpdate));",
+                         const fs = require('fs'); \
+                         fs.writeFileSync('SceneUpdate.json', JSON.stringify(s.SceneUpdate)); \
+                         fs.writeFileSync('FrameTransforms.json', JSON.stringify(s.FrameTransforms));",
                     ])
                     .current_dir(&dir),
                 "node",
@@ -137,22 +140,25 @@ fn reference_log() -> &'static Path {
 #[test]
 fn the_official_python_reader_reads_and_validates_every_message() {
     let log = reference_log();
-    let report = read_with_python("full", log, &[published_scene_schema()]);
+    let [scene, frames] = published_schemas();
+    let report = read_with_python("full", log, &[scene, frames]);
     let counts = report["messages"].as_object().unwrap();
     let total: u64 = counts.values().map(|v| v.as_u64().unwrap()).sum();
     assert_eq!(report["validated"].as_u64().unwrap(), total);
     assert_eq!(report["statistics_message_count"].as_u64().unwrap(), total);
     // 0.05 s: meshes and energy at the 4 kHz log rate, 201 samples; bodies, bearings and
-    // drive at the default 500 Hz state rate, 26; the 3D view at 100 Hz, 6 frames.
+    // drive at the default 500 Hz state rate, 26; the 3D view at 100 Hz, 6 frames (/tf),
+    // its entities once (/scene).
     for topic in ["/meshes", "/energy"] {
         assert_eq!(counts[topic].as_u64(), Some(201), "{topic}");
     }
     for topic in ["/bodies", "/bearings", "/drive"] {
         assert_eq!(counts[topic].as_u64(), Some(26), "{topic}");
     }
-    assert_eq!(counts["/scene"].as_u64(), Some(6));
-    assert_eq!(counts.len(), 6, "{counts:?}");
-    assert_eq!(report["published_schema_checked"].as_u64(), Some(6));
+    assert_eq!(counts["/tf"].as_u64(), Some(6));
+    assert_eq!(counts["/scene"].as_u64(), Some(1));
+    assert_eq!(counts.len(), 7, "{counts:?}");
+    assert_eq!(report["published_schema_checked"].as_u64(), Some(7));
 
     // Provenance: enough to reproduce the run.
     let meta = &report["metadata"]["geardyn"];
@@ -188,10 +194,16 @@ fn the_official_python_reader_reads_and_validates_every_message() {
 }
 
 #[test]
-fn the_shipped_scene_schema_is_foxglove_s_published_one() {
-    let published: Value = serde_json::from_str(&std::fs::read_to_string(published_scene_schema()).unwrap()).unwrap();
-    let shipped: Value = serde_json::from_str(geardyn::output::scene::SCENE_UPDATE_SCHEMA).unwrap();
-    assert_eq!(published, shipped);
+fn the_shipped_scene_schemas_are_foxglove_s_published_ones() {
+    let [scene, frames] = published_schemas();
+    for (published, shipped) in [
+        (scene, geardyn::output::scene::SCENE_UPDATE_SCHEMA),
+        (frames, geardyn::output::scene::FRAME_TRANSFORMS_SCHEMA),
+    ] {
+        let published: Value = serde_json::from_str(&std::fs::read_to_string(published).unwrap()).unwrap();
+        let shipped: Value = serde_json::from_str(shipped).unwrap();
+        assert_eq!(published, shipped);
+    }
 }
 
 #[test]
@@ -396,9 +408,11 @@ fn a_mode_animation_is_a_valid_scene() {
     let log = tmp("mode7.mcap");
     let out = geardyn(&["modes", "--animate", "7", "--out", log.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let report = read_with_python("full", &log, &[published_scene_schema()]);
-    assert_eq!(report["messages"]["/scene"].as_u64(), Some(120));
-    assert_eq!(report["published_schema_checked"].as_u64(), Some(120));
+    let [scene, frames] = published_schemas();
+    let report = read_with_python("full", &log, &[scene, frames]);
+    assert_eq!(report["messages"]["/tf"].as_u64(), Some(120));
+    assert_eq!(report["messages"]["/scene"].as_u64(), Some(1));
+    assert_eq!(report["published_schema_checked"].as_u64(), Some(121));
     assert_eq!(report["metadata"]["geardyn"]["mode"], "7");
     let out = geardyn(&["modes", "--animate", "99", "--out", log.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(1));

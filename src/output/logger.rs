@@ -20,7 +20,7 @@ use std::thread::JoinHandle;
 
 use super::log_topics::{self, Topic, TopicSet};
 use super::mcap_log::{Channel, LogError, LogFile};
-use super::scene::{Pose, SCENE_UPDATE_SCHEMA, Scene};
+use super::scene::{ENTITY_REPEAT_S, FRAME_TRANSFORMS_SCHEMA, Pose, SCENE_UPDATE_SCHEMA, Scene};
 use crate::dynamics::drive::SpeedProfile;
 use crate::dynamics::generalized_alpha::Work;
 use crate::dynamics::kinematics::Kinematics;
@@ -135,7 +135,8 @@ struct Channels {
     drive: Channel,
     energy: Channel,
     modal: Option<Channel>,
-    scene: Option<Channel>,
+    /// The 3D view: entities (`/scene`) and the bodies' frames (`/tf`).
+    scene: Option<(Channel, Channel)>,
 }
 
 /// Writes a run to an MCAP file; see the module documentation.
@@ -268,6 +269,7 @@ impl McapLogger {
             topics: None,
             channels: None,
             scene: None,
+            entities_sent_s: None,
             speed: None,
             motor_torque_n_m: 0.0,
             strides: Strides::default(),
@@ -402,6 +404,8 @@ struct Worker {
     topics: Option<TopicSet>,
     channels: Option<Channels>,
     scene: Option<Scene>,
+    /// Log time the scene's entities were last written (s).
+    entities_sent_s: Option<f64>,
     speed: Option<SpeedProfile>,
     motor_torque_n_m: f64,
     strides: Strides,
@@ -503,10 +507,12 @@ impl Worker {
             energy: add(&mut self.file, &topics.energy)?,
             modal: topics.modal.as_ref().map(|t| add(&mut self.file, t)).transpose()?,
             scene: if self.strides.scene > 0 {
-                Some(
+                Some((
                     self.file
                         .add_json_channel("/scene", "foxglove.SceneUpdate", SCENE_UPDATE_SCHEMA)?,
-                )
+                    self.file
+                        .add_json_channel("/tf", "foxglove.FrameTransforms", FRAME_TRANSFORMS_SCHEMA)?,
+                ))
             } else {
                 None
             },
@@ -638,7 +644,7 @@ impl Worker {
             topics.energy.message(values, text);
             self.file.write(channels.energy, s.t, text)?;
         }
-        if let (true, Some(ch)) = (due.scene, channels.scene) {
+        if let (true, Some((entities, frames))) = (due.scene, channels.scene) {
             if self.scene.is_none() && q.iter().any(|x| *x != 0.0) {
                 let scene = Scene::new(&self.model, &self.scenario, self.options.magnification, &q);
                 let mut entries = BTreeMap::new();
@@ -664,8 +670,13 @@ impl Worker {
                     body_angle_rad: &angles,
                     q: &q,
                 };
-                scene.update(&self.model, &pose, text);
-                self.file.write(ch, s.t, text)?;
+                if self.entities_sent_s.is_none_or(|t| s.t >= t + ENTITY_REPEAT_S) {
+                    scene.entities(s.t, text);
+                    self.file.write(entities, s.t, text)?;
+                    self.entities_sent_s = Some(s.t);
+                }
+                scene.transforms(&self.model, &pose, text);
+                self.file.write(frames, s.t, text)?;
             }
         }
         self.last_t = s.t;

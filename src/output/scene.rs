@@ -1,8 +1,14 @@
 //! The 3D view of a run: every body a cylinder of its size at its nominal position,
 //! turning at its nominal speed, displaced by its vibration times a stated magnification.
-//! Messages are `foxglove.SceneUpdate` as JSON, checked against Foxglove's published JSON
-//! schema (`assets/foxglove/SceneUpdate.json`, from the npm package `@foxglove/schemas`
-//! 2.1.0).
+//!
+//! Drawn the way Foxglove's 3D panel expects moving bodies: each body has its own frame,
+//! and its cylinder (with a marker cube on the rim) is a `foxglove.SceneUpdate` entity
+//! locked to that frame, sent once (and again every [`ENTITY_REPEAT_S`] of log time, so a
+//! seek finds it); what moves is the frame, a `foxglove.FrameTransforms` message per
+//! frame of the view with every body's pose in the [`FRAME_ID`] frame. A frame costs 7
+//! numbers per body instead of the whole geometry. Both are JSON, checked against
+//! Foxglove's published JSON schemas (`assets/foxglove/SceneUpdate.json` and
+//! `FrameTransforms.json`, from the npm package `@foxglove/schemas` 2.1.0).
 //!
 //! Layout (derived here; the lumped model has no axial positions): the bevel stage in
 //! its own frame (pinion axis x, wheel axis z) at the origin; each planetary stage on the
@@ -20,8 +26,14 @@ use crate::scenario::Scenario;
 /// Foxglove's published JSON schema of `foxglove.SceneUpdate`.
 pub const SCENE_UPDATE_SCHEMA: &str = include_str!("../../assets/foxglove/SceneUpdate.json");
 
-/// The frame every entity is drawn in.
+/// Foxglove's published JSON schema of `foxglove.FrameTransforms`.
+pub const FRAME_TRANSFORMS_SCHEMA: &str = include_str!("../../assets/foxglove/FrameTransforms.json");
+
+/// The fixed frame of the view: every body's frame is a child of it.
 pub const FRAME_ID: &str = "gearbox";
+
+/// Log time between two copies of the entities (s).
+pub const ENTITY_REPEAT_S: f64 = 1.0;
 
 /// One body as drawn.
 #[derive(Debug, Clone)]
@@ -133,41 +145,75 @@ impl Scene {
         Self { shapes, magnification }
     }
 
-    /// The `foxglove.SceneUpdate` JSON of one instant.
-    pub fn update(&self, model: &Model, pose: &Pose, out: &mut String) {
+    /// The `foxglove.SceneUpdate` JSON of the entities: each body's cylinder and rim
+    /// marker, locked to the body's frame (named as the body).
+    pub fn entities(&self, t_s: f64, out: &mut String) {
         out.clear();
-        let sec = pose.t_s.max(0.0).floor();
-        let nsec = (((pose.t_s.max(0.0) - sec) * 1e9).round() as u64).min(999_999_999);
-        let time = format!("{{\"sec\":{},\"nsec\":{nsec}}}", sec as u64);
+        let time = stamp(t_s);
+        let identity = UnitQuaternion::identity();
         out.push_str("{\"deletions\":[],\"entities\":[");
         for (i, shape) in self.shapes.iter().enumerate() {
             if i > 0 {
                 out.push(',');
             }
-            let (centre, rotation) = self.placed(model, shape, pose);
-            let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rotation));
-            let marker = centre + rotation * Vector3::new(shape.radius_m, 0.0, 0.0);
             let _ = write!(
                 out,
-                "{{\"timestamp\":{time},\"frame_id\":\"{FRAME_ID}\",\"id\":\"{}\",\"lifetime\":{{\"sec\":0,\"nsec\":0}},\
-                 \"frame_locked\":false,\"metadata\":[],\"arrows\":[],\"spheres\":[],\"lines\":[],\"triangles\":[],\
+                "{{\"timestamp\":{time},\"frame_id\":\"{}\",\"id\":\"{}\",\"lifetime\":{{\"sec\":0,\"nsec\":0}},\
+                 \"frame_locked\":true,\"metadata\":[],\"arrows\":[],\"spheres\":[],\"lines\":[],\"triangles\":[],\
                  \"texts\":[],\"models\":[],\"cylinders\":[{}],\"cubes\":[{}]}}",
                 shape.id,
+                shape.id,
                 primitive(
-                    &centre,
-                    &q,
+                    &Vector3::zeros(),
+                    &identity,
                     [2.0 * shape.radius_m, 2.0 * shape.radius_m, shape.width_m],
                     shape.rgba,
                     true
                 ),
                 primitive(
-                    &marker,
-                    &q,
+                    &Vector3::new(shape.radius_m, 0.0, 0.0),
+                    &identity,
                     [0.15 * shape.radius_m, 0.15 * shape.radius_m, 1.05 * shape.width_m],
                     [1.0, 1.0, 1.0, 1.0],
                     false
                 ),
             );
+        }
+        out.push_str("]}");
+    }
+
+    /// The `foxglove.FrameTransforms` JSON of one instant: every body's frame (its centre
+    /// and orientation) in the [`FRAME_ID`] frame.
+    pub fn transforms(&self, model: &Model, pose: &Pose, out: &mut String) {
+        out.clear();
+        let time = stamp(pose.t_s);
+        let mut number = zmij::Buffer::new();
+        out.push_str("{\"transforms\":[");
+        for (i, shape) in self.shapes.iter().enumerate() {
+            if i > 0 {
+                out.push(',');
+            }
+            let (centre, rotation) = self.placed(model, shape, pose);
+            let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rotation)).coords;
+            let _ = write!(
+                out,
+                "{{\"timestamp\":{time},\"parent_frame_id\":\"{FRAME_ID}\",\"child_frame_id\":\"{}\",\"translation\":",
+                shape.id
+            );
+            for (key, v) in [("{\"x\":", centre.x), (",\"y\":", centre.y), (",\"z\":", centre.z)] {
+                out.push_str(key);
+                out.push_str(number.format(v as f32));
+            }
+            for (key, v) in [
+                ("},\"rotation\":{\"x\":", q.x),
+                (",\"y\":", q.y),
+                (",\"z\":", q.z),
+                (",\"w\":", q.w),
+            ] {
+                out.push_str(key);
+                out.push_str(number.format(v as f32));
+            }
+            out.push_str("}}");
         }
         out.push_str("]}");
     }
@@ -197,6 +243,14 @@ impl Scene {
         let own = Rotation3::from_axis_angle(&Vector3::z_axis(), spin % (2.0 * PI));
         (centre, axes * wobble.matrix() * own.matrix())
     }
+}
+
+/// A `time` of Foxglove's schemas.
+fn stamp(t_s: f64) -> String {
+    let t = t_s.max(0.0);
+    let sec = t.floor();
+    let nsec = (((t - sec) * 1e9).round() as u64).min(999_999_999);
+    format!("{{\"sec\":{},\"nsec\":{nsec}}}", sec as u64)
 }
 
 /// A cylinder or cube primitive's JSON, numbers in single precision (shortest decimal).
@@ -244,7 +298,8 @@ pub fn write_mode_animation(
     frames: usize,
 ) -> Result<f64, super::mcap_log::LogError> {
     let scene = Scene::new(model, scenario, magnification, shape);
-    let channel = file.add_json_channel("/scene", "foxglove.SceneUpdate", SCENE_UPDATE_SCHEMA)?;
+    let entities = file.add_json_channel("/scene", "foxglove.SceneUpdate", SCENE_UPDATE_SCHEMA)?;
+    let channel = file.add_json_channel("/tf", "foxglove.FrameTransforms", FRAME_TRANSFORMS_SCHEMA)?;
     let still = vec![0.0; model.bodies.len()];
     let mut text = String::new();
     let mut q = vec![0.0; shape.len()];
@@ -258,8 +313,124 @@ pub fn write_mode_animation(
             body_angle_rad: &still,
             q: &q,
         };
-        scene.update(model, &pose, &mut text);
+        if i == 0 {
+            scene.entities(t, &mut text);
+            file.write(entities, t, &text)?;
+        }
+        scene.transforms(model, &pose, &mut text);
         file.write(channel, t, &text)?;
     }
     Ok(scene.magnification)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reference() -> (Model, Scenario) {
+        let study = crate::pipeline::study(crate::scenario::load_reference().unwrap(), &Default::default()).unwrap();
+        (study.model, study.loaded.scenario)
+    }
+
+    fn frames(scene: &Scene, model: &Model, pose: &Pose) -> Vec<(String, [f64; 3], [f64; 4])> {
+        let mut text = String::new();
+        scene.transforms(model, pose, &mut text);
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v["transforms"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| {
+                assert_eq!(t["parent_frame_id"], FRAME_ID);
+                let n = |o: &serde_json::Value, k: &str| o[k].as_f64().unwrap();
+                let (p, r) = (&t["translation"], &t["rotation"]);
+                (
+                    t["child_frame_id"].as_str().unwrap().to_string(),
+                    [n(p, "x"), n(p, "y"), n(p, "z")],
+                    [n(r, "x"), n(r, "y"), n(r, "z"), n(r, "w")],
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_entity_follows_its_own_frame_which_carries_the_magnified_vibration() {
+        let (model, scenario) = reference();
+        let scene = Scene::new(&model, &scenario, Some(100.0), &[]);
+        let mut text = String::new();
+        scene.entities(0.0, &mut text);
+        let entities: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let ids: Vec<&str> = entities["entities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| {
+                assert_eq!(e["frame_locked"], true);
+                assert_eq!(e["id"], e["frame_id"]);
+                e["frame_id"].as_str().unwrap()
+            })
+            .collect();
+        assert_eq!(ids.len(), model.bodies.len());
+
+        let still = vec![0.0; model.bodies.len()];
+        let rest = vec![0.0; model.n_dofs()];
+        let at_rest = frames(
+            &scene,
+            &model,
+            &Pose {
+                t_s: 0.0,
+                body_angle_rad: &still,
+                q: &rest,
+            },
+        );
+        assert_eq!(at_rest.iter().map(|f| f.0.as_str()).collect::<Vec<_>>(), ids);
+        // A translation of 1 um of the sun along its local u moves its frame by 100 um
+        // along the sun's u axis, and nothing else.
+        let sun = model.bodies.iter().position(|b| b.name == "stage1.sun").unwrap();
+        let mut q = rest.clone();
+        q[model.bodies[sun].dofs[0].unwrap()] = 1e-6;
+        let moved = frames(
+            &scene,
+            &model,
+            &Pose {
+                t_s: 0.0,
+                body_angle_rad: &still,
+                q: &q,
+            },
+        );
+        let axis = model.bodies[sun].frame.column(0);
+        for (b, (before, after)) in at_rest.iter().zip(&moved).enumerate() {
+            for k in 0..3 {
+                let expected = if b == sun { 100.0 * 1e-6 * axis[k] } else { 0.0 };
+                // Single precision in the message: one f32 ulp of the coordinate.
+                let tolerance = 2.0 * f64::from(f32::EPSILON) * before.1[k].abs().max(1.0);
+                assert!(
+                    (after.1[k] - before.1[k] - expected).abs() < tolerance,
+                    "{} {k}",
+                    before.0
+                );
+            }
+        }
+        // Turning the pinion by a quarter turn turns its frame and moves no centre.
+        let pinion = model.bodies.iter().position(|b| b.name == "pinion").unwrap();
+        let mut angles = still.clone();
+        angles[pinion] = std::f64::consts::FRAC_PI_2;
+        let turned = frames(
+            &scene,
+            &model,
+            &Pose {
+                t_s: 0.0,
+                body_angle_rad: &angles,
+                q: &rest,
+            },
+        );
+        let (r0, r1) = (at_rest[pinion].2, turned[pinion].2);
+        let dot: f64 = (0..4).map(|i| r0[i] * r1[i]).sum();
+        // The angle between two unit quaternions: 2 acos |q0 . q1| = 90 degrees.
+        assert!(
+            (2.0 * dot.abs().acos() - std::f64::consts::FRAC_PI_2).abs() < 1e-6,
+            "{dot}"
+        );
+        assert_eq!(at_rest[pinion].1, turned[pinion].1);
+    }
 }

@@ -1,10 +1,11 @@
 """Reads a geardyn MCAP log with the official Python `mcap` reader and validates it.
 
 Usage:
-  read_mcap.py full LOG [FOXGLOVE_SCENE_UPDATE_SCHEMA.json]
+  read_mcap.py full LOG [FOXGLOVE_SCHEMA.json ...]
       Seeking reader (needs the summary): decodes every message as JSON, validates it
-      against its channel's JSON schema (and the 3D channel against Foxglove's published
-      schema, if given), and prints a JSON report: messages per topic, metadata, attachments.
+      against its channel's JSON schema (and the channels of Foxglove's well-known schemas
+      against the published schemas given, matched by their title), and prints a JSON
+      report: messages per topic, metadata, attachments.
   read_mcap.py stream LOG
       Streaming reader, for cut-off files: decodes messages until the file ends; prints
       {"messages": N, "complete": bool, "error": "..."}.
@@ -25,11 +26,12 @@ def validator(schema_bytes):
     return cls(schema)
 
 
-def full(path, foxglove_schema_path=None):
-    published = None
-    if foxglove_schema_path:
-        with open(foxglove_schema_path, "rb") as f:
-            published = validator(f.read())
+def full(path, foxglove_schema_paths=()):
+    published = {}
+    for p in foxglove_schema_paths:
+        with open(p, "rb") as f:
+            data = f.read()
+        published[json.loads(data)["title"]] = validator(data)
     counts, validated, published_checked = {}, 0, 0
     validators = {}
     with open(path, "rb") as f:
@@ -45,8 +47,8 @@ def full(path, foxglove_schema_path=None):
                 validators[channel.id] = validator(schema.data)
             validators[channel.id].validate(value)
             validated += 1
-            if schema.name == "foxglove.SceneUpdate" and published is not None:
-                published.validate(value)
+            if schema.name in published:
+                published[schema.name].validate(value)
                 published_checked += 1
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
@@ -77,7 +79,7 @@ def stream(path):
 
 if __name__ == "__main__":
     if len(sys.argv) >= 3 and sys.argv[1] == "full":
-        full(sys.argv[2], sys.argv[3] if len(sys.argv) > 3 else None)
+        full(sys.argv[2], sys.argv[3:])
     elif len(sys.argv) == 3 and sys.argv[1] == "stream":
         stream(sys.argv[2])
     else:
