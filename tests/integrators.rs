@@ -185,7 +185,7 @@ fn explicit_integrators_match_analytic_and_converge_through_jumps() {
     let scale = f0 / (w * w - big_w * big_w);
     let t_end = 0.2;
     for method in [Method::Dopri5, Method::Dop853] {
-        let mut seg = Segmented::new(&sys, method, 1e-10, scale);
+        let mut seg = Segmented::new(&sys, method, 1e-10, scale, 0.5 * w * w * scale * scale);
         let mut s = State {
             t: 0.0,
             y: vec![0.0],
@@ -213,7 +213,7 @@ fn explicit_integrators_match_analytic_and_converge_through_jumps() {
     let d = drive(w * w, shape, 2.0 * PI * 47.0, move |t| (2.0 * PI * 11.0 * t).sin());
     let (fine, _) = run(&sys, &d, Parameters::newmark(), 1.0 / 30.0 / 8192.0, 0.0, 0.25);
     let error = |rtol: f64| {
-        let mut seg = Segmented::new(&sys, Method::Dop853, rtol, 1.0 / (w * w));
+        let mut seg = Segmented::new(&sys, Method::Dop853, rtol, 1.0 / (w * w), 0.5 / (w * w));
         let mut s = State {
             t: 0.0,
             y: vec![0.0],

@@ -255,14 +255,10 @@ impl MeshDrive {
     }
 }
 
-impl Drive for MeshDrive {
-    fn mesh_stiffness(&self, t: f64, out: &mut [f64]) {
-        for (m, o) in out.iter_mut().enumerate() {
-            *o = self.laws[m].at(self.cycles(m, t));
-        }
-    }
-
-    fn next_jump(&self, t: f64, until: f64) -> Option<f64> {
+impl MeshDrive {
+    /// The first time in (t, until] at which some mesh reaches a point that `next` finds
+    /// (a jump or a kink of its stiffness law).
+    fn next_point(&self, t: f64, until: f64, next: fn(&MeshStiffness, f64, f64) -> Option<f64>) -> Option<f64> {
         let mut best: Option<f64> = None;
         for (m, law) in self.laws.iter().enumerate() {
             let rate = self.cycles_per_input_rad[m];
@@ -272,7 +268,7 @@ impl Drive for MeshDrive {
             // Past a jump by rounding only: search just beyond the current angle.
             let now = self.cycles(m, t);
             let now = now + 1e-12 * now.abs().max(1.0);
-            if let Some(x) = law.next_jump(now, self.cycles(m, until)) {
+            if let Some(x) = next(law, now, self.cycles(m, until)) {
                 let tj = self.speed.time_at_angle(x / rate, t, until);
                 if tj > t && best.is_none_or(|b| tj < b) {
                     best = Some(tj);
@@ -280,6 +276,33 @@ impl Drive for MeshDrive {
             }
         }
         best
+    }
+}
+
+impl Drive for MeshDrive {
+    fn mesh_stiffness(&self, t: f64, out: &mut [f64]) {
+        for (m, o) in out.iter_mut().enumerate() {
+            *o = self.laws[m].at(self.cycles(m, t));
+        }
+    }
+
+    fn next_jump(&self, t: f64, until: f64) -> Option<f64> {
+        self.next_point(t, until, MeshStiffness::next_jump)
+    }
+
+    fn mesh_stiffness_and_rate(&self, m: usize, t: f64) -> (f64, f64) {
+        let (law, cycles) = (&self.laws[m], self.cycles(m, t));
+        // dk/dt = dk/dx dx/dt, x = r_m theta(t), theta' = the input speed.
+        let rate = law.slope(cycles) * self.cycles_per_input_rad[m] * self.speed.speed(t);
+        (law.at(cycles), rate)
+    }
+
+    fn varies_continuously(&self, m: usize) -> bool {
+        self.cycles_per_input_rad[m] > 0.0 && self.laws[m].shape.varies_continuously()
+    }
+
+    fn next_kink(&self, t: f64, until: f64) -> Option<f64> {
+        self.next_point(t, until, MeshStiffness::next_kink)
     }
 
     fn force(&self, t: f64, out: &mut [f64]) {

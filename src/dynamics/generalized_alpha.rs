@@ -60,6 +60,15 @@ pub trait Drive {
     fn mesh_stiffness(&self, t: f64, out: &mut [f64]);
     /// The first time in (t, until] at which some mesh stiffness jumps.
     fn next_jump(&self, t: f64, until: f64) -> Option<f64>;
+    /// Mesh m's stiffness k_m(t) (N/m) and its rate dk_m/dt (N/(m s)) where k_m is
+    /// differentiable (zero between the jumps of a piecewise-constant law).
+    fn mesh_stiffness_and_rate(&self, m: usize, t: f64) -> (f64, f64);
+    /// Whether mesh m's stiffness varies continuously in time (ramped rectangular wave,
+    /// Fourier series); otherwise it is piecewise constant and changes only at jumps.
+    fn varies_continuously(&self, m: usize) -> bool;
+    /// The first time in (t, until] at which the rate of some continuously varying mesh
+    /// stiffness jumps (the ends of the ramps of a ramped rectangular wave).
+    fn next_kink(&self, t: f64, until: f64) -> Option<f64>;
     /// Modal force f(t) (mesh excitation included), into `out`.
     fn force(&self, t: f64, out: &mut [f64]);
 }
@@ -74,10 +83,14 @@ pub struct State {
 }
 
 /// Work done on the vibration since t = 0 (J per unit modal mass, i.e. J for
-/// mass-normalised modes): by the forces, by the dampers, and by the jumps of the mesh
-/// stiffness (1/2 dk delta^2 at each jump). With Newmark's rule the discrete balance
-/// E(t) - E(0) = input - dissipated + parametric holds to round-off (our derivation:
-/// with y and v advanced by the trapezoidal rule, dE = h v_mid . (f_mid - C v_mid)).
+/// mass-normalised modes): by the forces, by the dampers, and by the changes of the mesh
+/// stiffness (1/2 dk delta^2 at each jump; for a continuously varying stiffness also the
+/// integral of 1/2 sum_m k_m' delta_m^2). With Newmark's rule ([`Stepper`]) the discrete
+/// balance E(t) - E(0) = input - dissipated + parametric holds to round-off (our
+/// derivation: with y and v advanced by the trapezoidal rule, dE = h v_mid . (f_mid - C
+/// v_mid)); the Dormand-Prince engine integrates it with the state
+/// ([`super::explicit`]), the exact propagator has it in closed form
+/// ([`super::propagator`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct Work {
     pub input_j: f64,
@@ -131,6 +144,9 @@ pub struct Stepper<'a> {
     solution: Vec<f64>,
     correction: Vec<f64>,
     jumped: bool,
+    /// Whether `k_end` holds the stiffness the state is in equilibrium with (set by
+    /// [`Stepper::initial`] and by every step).
+    k_end_known: bool,
 }
 
 impl<'a> Stepper<'a> {
@@ -162,7 +178,14 @@ impl<'a> Stepper<'a> {
             solution: vec![0.0; n],
             correction: vec![0.0; n],
             jumped: true,
+            k_end_known: false,
         }
+    }
+
+    /// The mesh stiffnesses (N/m) the last step ended with (`None` before the first): at
+    /// a jump, those before it.
+    pub fn stiffness(&self) -> Option<&[f64]> {
+        (self.stats.steps > 0).then_some(&self.k_end[..])
     }
 
     /// The state at rest (or displaced) at `t0`, with the acceleration from equilibrium.
@@ -174,6 +197,9 @@ impl<'a> Stepper<'a> {
             v,
         };
         drive.mesh_stiffness(t0, &mut self.k_step);
+        // The start state holds the stiffness at t0 (what a sample there reports).
+        self.k_end.copy_from_slice(&self.k_step);
+        self.k_end_known = true;
         self.equilibrium_acceleration(drive, &mut state);
         state
     }
@@ -221,7 +247,7 @@ impl<'a> Stepper<'a> {
             .zip(&self.k_end)
             .zip(&self.sys.mesh_mean)
             .any(|((a, b), m)| (a - b).abs() > 1e-12 * m);
-        if changed && self.stats.steps > 0 {
+        if changed && self.k_end_known {
             // A jump at fixed displacement adds 1/2 (k+ - k-) delta^2 of strain energy.
             self.sys.mesh_deflections(&s.y, &mut self.defl);
             for j in 0..self.sys.n_meshes() {
@@ -230,6 +256,7 @@ impl<'a> Stepper<'a> {
         }
         self.jumped |= changed;
         drive.mesh_stiffness(t1 - inside, &mut self.k_end);
+        self.k_end_known = true;
         if self.jumped {
             self.equilibrium_acceleration(drive, s);
         }
@@ -297,6 +324,19 @@ impl<'a> Stepper<'a> {
         s.t = t1;
         self.stats.steps += 1;
         self.account_work(&v_old, &s.v, h);
+        // A stiffness that varies inside the step (ramps, Fourier): the step starts in
+        // equilibrium with K_n (k_step) and ends with K_n+1 (k_end). With Newmark's rule
+        // E_n+1 - E_n = h v_mid . (f_mid - C v_mid) + 1/2 y_n^T (K_n+1 - K_n) y_n+1 exactly
+        // (derived here: v_mid . (v_n+1 - v_n) = -(y_n+1 - y_n) . (K_n y_n + K_n+1 y_n+1) / 2
+        // + ..., and the strain terms leave 1/2 y_n^T (K_n+1 - K_n) y_n+1), so that is the
+        // step's parametric work. Zero, and skipped, between the jumps of a
+        // piecewise-constant law.
+        if self.k_end.iter().zip(&self.k_step).any(|(a, b)| a != b) {
+            sys.mesh_deflections(&s.y, &mut self.defl);
+            for j in 0..m {
+                self.energy.parametric_j += 0.5 * (self.k_end[j] - self.k_step[j]) * self.defl_start[j] * self.defl[j];
+            }
+        }
     }
 
     /// Input and dissipated work over a step, with the midpoint velocity and force.

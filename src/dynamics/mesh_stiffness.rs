@@ -45,6 +45,79 @@ impl Shape {
         }
     }
 
+    /// dg/dx (per cycle) where g is differentiable; 0 on the flats of a sharp rectangular
+    /// wave (its jumps are [`Shape::jumps`]). Ramped rectangular: the derivative of the
+    /// windowed indicator (H(x + w/2) - H(x - w/2)) / w is (1[x + w/2 in the extra-pair
+    /// part] - 1[x - w/2 in it]) / w, since H' is that indicator (derived here from
+    /// `rectangular`); Fourier: the series differentiated term by term.
+    pub fn slope(&self, x: f64) -> f64 {
+        match self {
+            Shape::Constant => 0.0,
+            Shape::Rectangular {
+                contact_ratio,
+                ramp_cycles,
+            } => {
+                let (c, w) = (*contact_ratio, *ramp_cycles);
+                if w <= 0.0 {
+                    return 0.0;
+                }
+                let extra = c - c.floor();
+                let inside = |x: f64| f64::from(u8::from(x - x.floor() < extra));
+                (inside(x + 0.5 * w) - inside(x - 0.5 * w)) / (w * c)
+            }
+            Shape::Fourier { harmonics } => {
+                let two_pi = 2.0 * std::f64::consts::PI;
+                -harmonics
+                    .iter()
+                    .enumerate()
+                    .map(|(i, (a, p))| {
+                        let l = (i + 1) as f64;
+                        a * two_pi * l * (two_pi * l * x + p).sin()
+                    })
+                    .sum::<f64>()
+            }
+        }
+    }
+
+    /// Whether g varies continuously (ramped rectangular, Fourier): then k(t) changes
+    /// inside every interval. Otherwise g is piecewise constant (constant, sharp
+    /// rectangular) and changes only at [`Shape::jumps`].
+    pub fn varies_continuously(&self) -> bool {
+        match self {
+            Shape::Constant => false,
+            Shape::Rectangular {
+                contact_ratio,
+                ramp_cycles,
+            } => *ramp_cycles > 0.0 && contact_ratio.fract() > 0.0,
+            Shape::Fourier { harmonics } => harmonics.iter().any(|(a, _)| *a != 0.0),
+        }
+    }
+
+    /// Positions within a cycle, in [0, 1), where g is continuous but its slope jumps:
+    /// the ends of the ramps of a ramped rectangular wave, at each switch +- w/2.
+    pub fn kinks(&self) -> Vec<f64> {
+        match self {
+            Shape::Rectangular {
+                contact_ratio,
+                ramp_cycles,
+            } if *ramp_cycles > 0.0 => {
+                let extra = contact_ratio - contact_ratio.floor();
+                if extra <= 0.0 {
+                    return Vec::new();
+                }
+                let h = 0.5 * ramp_cycles;
+                let mut k: Vec<f64> = [-h, h, extra - h, extra + h]
+                    .iter()
+                    .map(|x| x.rem_euclid(1.0))
+                    .collect();
+                k.sort_by(f64::total_cmp);
+                k.dedup();
+                k
+            }
+            _ => Vec::new(),
+        }
+    }
+
     /// Positions within a cycle, in [0, 1), where g jumps (rectangular, no ramps).
     pub fn jumps(&self) -> Vec<f64> {
         match self {
@@ -93,14 +166,29 @@ impl MeshStiffness {
         self.mean_n_per_m * self.shape.value(cycles + self.phase_cycles)
     }
 
+    /// dk/dx (N/m per mesh cycle) at mesh angle `cycles`, where k is differentiable.
+    pub fn slope(&self, cycles: f64) -> f64 {
+        self.mean_n_per_m * self.shape.slope(cycles + self.phase_cycles)
+    }
+
     /// The first mesh angle strictly after `cycles` and at most `until` where k jumps.
     pub fn next_jump(&self, cycles: f64, until: f64) -> Option<f64> {
-        let jumps = self.shape.jumps();
+        self.next_of(&self.shape.jumps(), cycles, until)
+    }
+
+    /// The first mesh angle strictly after `cycles` and at most `until` where the slope
+    /// of k jumps ([`Shape::kinks`]).
+    pub fn next_kink(&self, cycles: f64, until: f64) -> Option<f64> {
+        self.next_of(&self.shape.kinks(), cycles, until)
+    }
+
+    /// The first angle in (`cycles`, `until`] at one of `jumps` (positions in a cycle).
+    fn next_of(&self, jumps: &[f64], cycles: f64, until: f64) -> Option<f64> {
         let x = cycles + self.phase_cycles;
         let base = x.floor();
         let mut best: Option<f64> = None;
         for period in 0..=((until - cycles).ceil() as i64 + 1).max(1) {
-            for &j in &jumps {
+            for &j in jumps {
                 let at = base + period as f64 + j - self.phase_cycles;
                 if at > cycles && at <= until && best.is_none_or(|b| at < b) {
                     best = Some(at);

@@ -49,12 +49,38 @@
 //! [`MAX_DENSE_MODES`] reachable modes; the run loop then falls back to another integrator
 //! and says so. Many independent stages with incommensurate mesh frequencies meet many
 //! configurations that seldom recur: still exact, but slower (each new one is built).
-//! No work accounting: `Sample.work` is `None`.
+//!
+//! **Work accounting** ([`Propagator::work`]; derived here, on the integrated coordinates:
+//! the unreachable modes are zero, and so is their share of the force). With E the run
+//! loop's energy 1/2 v^T v + 1/2 y^T K_c y:
+//! - *input*: f is constant, so the work of the force since the start is f . (y(t) - y(0))
+//!   exactly, however many switches lie between (no accumulation);
+//! - *parametric*: at a switch the stiffness changes at fixed displacement, which adds
+//!   1/2 sum_m (k_m+ - k_m-) delta_m^2 (delta = B^T y) to the strain energy, booked when the
+//!   interval after the switch starts (a sample at a switch reports the stiffness before
+//!   it, [`Propagator::stiffness`]);
+//! - *dissipated*: over an interval of configuration c, with u = x - x_c the deviation from
+//!   its static deflection, E_c(u) = 1/2 u_y^T K_c u_y + 1/2 u_v^T u_v obeys
+//!   dE_c/dt = -u_v^T C u_v = -v^T C v along the exact solution (u' = A_c u and
+//!   A_c^T H + H A_c = -2 diag(0, C) for H = diag(K_c, I)), so the interval dissipates
+//!   exactly E_c(u_start) - E_c(u_end). This is the Lyapunov identity behind Van Loan's
+//!   block-exponential integral (Van Loan 1978, IEEE Trans. Autom. Control 23(3),
+//!   "Computing integrals involving the matrix exponential", thm. 1): there
+//!   int_0^h exp(A^T t) G exp(A t) dt = 1/2 (H - exp(A^T h) H exp(A h)), so forming it would
+//!   give the same number at the cost of a 4r x 4r exponential and an extra 2r x 2r product
+//!   per step. It is not an independent quadrature: it holds for the exact solution, and
+//!   what the propagator does is checked by the dissipation being round-off when undamped
+//!   and agreeing with the Runge-Kutta quadrature of [`super::explicit`]
+//!   (tests/energy_balance.rs). Since E(x) = E_c(u) + f . y - 1/2 f . x_c, this equals
+//!   input + parametric - (E(t) - E(0)) summed over the intervals, computed from the
+//!   deviations (small) instead of the total energy (large near the static deflection).
+//!   Cost: one E_c(u) (O(r m)) per switch and per [`Propagator::work`] call, the
+//!   intervals between switches telescope.
 
 use std::collections::HashMap;
 
 use super::drive::{MeshDrive, SpeedProfile};
-use super::generalized_alpha::{State, Stats, solve_small};
+use super::generalized_alpha::{State, Stats, Work, solve_small};
 use super::mesh_stiffness::Shape;
 use super::system::{ModalSystem, matvec_columns};
 
@@ -158,6 +184,17 @@ pub struct Propagator<'a> {
     term: Vec<f64>,
     next: Vec<f64>,
     pub stats: Stats,
+    /// Work accounting (module doc): y on the reachable modes at the first advance.
+    origin: Option<Vec<f64>>,
+    /// The configuration integrated last (the same as `current` once it is looked up).
+    last: Option<usize>,
+    /// E_c(x - x_c) of `last` when it was entered.
+    entry_energy_j: f64,
+    /// Dissipated over the configuration intervals closed so far.
+    dissipated_j: f64,
+    parametric_j: f64,
+    /// The stiffness of the configuration left at a switch.
+    k_left: Vec<f64>,
 }
 
 impl<'a> Propagator<'a> {
@@ -211,7 +248,86 @@ impl<'a> Propagator<'a> {
                 ..Stats::default()
             },
             active,
+            origin: None,
+            last: None,
+            entry_energy_j: 0.0,
+            dissipated_j: 0.0,
+            parametric_j: 0.0,
+            k_left: vec![0.0; sys.n_meshes()],
         }
+    }
+
+    /// Work done on the integrated (reachable) coordinates since the first
+    /// [`Propagator::advance_to`], in closed form (module doc): input f . (y - y_0),
+    /// dissipated sum over the constant-configuration intervals of E_c(u_start) - E_c(u_end),
+    /// parametric 1/2 sum_m (k+ - k-) delta_m^2 at each switch.
+    pub fn work(&self) -> Work {
+        let r = self.active.len();
+        let input_j = self.origin.as_ref().map_or(0.0, |y0| {
+            self.force
+                .iter()
+                .zip(&self.x[..r])
+                .zip(y0)
+                .map(|((f, y), y0)| f * (y - y0))
+                .sum()
+        });
+        let open = self
+            .last
+            .map_or(0.0, |c| self.entry_energy_j - self.deviation_energy(c));
+        Work {
+            input_j,
+            dissipated_j: self.dissipated_j + open,
+            parametric_j: self.parametric_j,
+        }
+    }
+
+    /// E_c(u) = 1/2 u_y^T K_c u_y + 1/2 u_v^T u_v of the deviation u = x - x_c of the state
+    /// from configuration c's static deflection, with u_y^T K_c u_y = sum_i w_i^2 u_i^2 +
+    /// sum_m (k_m - k_m,mean) (b_m^T u_y)^2 (K_c's definition, [`Propagator::build`]).
+    fn deviation_energy(&self, c: usize) -> f64 {
+        let (r, ld) = (self.active.len(), self.ld);
+        let config = &self.configs[c];
+        let u = |i: usize| self.x[i] - config.y_static[i];
+        let mut twice: f64 = (0..r)
+            .map(|i| {
+                let (w, ui, vi) = (self.omega[i], u(i), self.x[ld + i]);
+                w * w * ui * ui + vi * vi
+            })
+            .sum();
+        for ((column, &k), &mean) in self.b.iter().zip(&config.stiffness).zip(&self.sys.mesh_mean) {
+            if k != mean {
+                let d: f64 = column.iter().enumerate().map(|(i, b)| b * u(i)).sum();
+                twice += (k - mean) * d * d;
+            }
+        }
+        0.5 * twice
+    }
+
+    /// Enters configuration c at time `t`: closes the interval of the one left (its
+    /// dissipation) and books the switch's parametric work. The first one is entered from
+    /// the stiffness at `t` (what a sample there reports; the same unless a law jumps
+    /// there and is not right-continuous).
+    fn enter(&mut self, drive: &MeshDrive, t: f64, probe: f64) -> usize {
+        use super::generalized_alpha::Drive;
+        match self.last {
+            Some(last) => {
+                self.dissipated_j += self.entry_energy_j - self.deviation_energy(last);
+                self.k_left.copy_from_slice(&self.configs[last].stiffness);
+            }
+            None => drive.mesh_stiffness(t, &mut self.k_left),
+        }
+        // May empty the cache: `last` is not used again before it is replaced.
+        let c = self.config_at(drive, probe);
+        let r = self.active.len();
+        for ((column, &k), &k_left) in self.b.iter().zip(&self.configs[c].stiffness).zip(&self.k_left) {
+            if k != k_left {
+                let d: f64 = column.iter().zip(&self.x[..r]).map(|(b, y)| b * y).sum();
+                self.parametric_j += 0.5 * (k - k_left) * d * d;
+            }
+        }
+        self.entry_energy_j = self.deviation_energy(c);
+        self.last = Some(c);
+        c
     }
 
     /// The mesh stiffnesses the last interval was integrated with (`None` before the
@@ -234,6 +350,9 @@ impl<'a> Propagator<'a> {
             self.x[c] = s.y[i];
             self.x[ld + c] = s.v[i];
         }
+        if self.origin.is_none() {
+            self.origin = Some(self.x[..self.active.len()].to_vec());
+        }
         while s.t + eps < until {
             let event = self.next_event(drive, s.t, eps);
             let config = match self.current {
@@ -245,7 +364,7 @@ impl<'a> Propagator<'a> {
                     } else {
                         0.5 * (s.t + until)
                     };
-                    let c = self.config_at(drive, probe);
+                    let c = self.enter(drive, s.t, probe);
                     self.current = Some(c);
                     c
                 }

@@ -12,7 +12,7 @@ pub struct Recorder {
     pub mesh_stiffness: Vec<Vec<f64>>,
     pub kinetic_j: Vec<f64>,
     pub strain_j: Vec<f64>,
-    /// Work by forces, dampers and stiffness jumps since t = 0 (implicit integrators only).
+    /// Work by forces, dampers and stiffness changes since t = 0 (every integrator: `Some`).
     pub work: Vec<Option<super::generalized_alpha::Work>>,
     /// Modal coordinates, kept only if `keep_modal` is set.
     pub y: Vec<Vec<f64>>,

@@ -175,7 +175,9 @@ pub struct Sample<'a> {
     /// Kinetic and strain energy of the vibration (J).
     pub kinetic_j: f64,
     pub strain_j: f64,
-    /// Work done since t = 0 by forces, dampers and stiffness jumps (implicit integrators).
+    /// Work done since t = 0 by the forces, the dampers and the stiffness changes. Every
+    /// integrator reports it (`Some`); E(t) - E(0) = input - dissipated + parametric, with
+    /// E = `kinetic_j` + `strain_j`.
     pub work: Option<super::generalized_alpha::Work>,
 }
 
@@ -342,10 +344,16 @@ pub fn run(
         ),
         None => (integrator, fallback, exact),
     };
+    // The strain energy of the static deflection: the energy scale of the run.
+    let static_energy = 0.5 * y_static.iter().zip(&sys.omega2).map(|(y, w2)| w2 * y * y).sum::<f64>();
     let mut engine = match integrator {
         Integrator::Exact => Engine::Exact(exact.expect("built above")),
-        Integrator::Dopri5 { rtol } => Engine::Explicit(Segmented::new(&sys, Method::Dopri5, rtol, scale)),
-        Integrator::Dop853 { rtol } => Engine::Explicit(Segmented::new(&sys, Method::Dop853, rtol, scale)),
+        Integrator::Dopri5 { rtol } => {
+            Engine::Explicit(Segmented::new(&sys, Method::Dopri5, rtol, scale, static_energy))
+        }
+        Integrator::Dop853 { rtol } => {
+            Engine::Explicit(Segmented::new(&sys, Method::Dop853, rtol, scale, static_energy))
+        }
         _ => Engine::Implicit(stepper),
     };
     // The exact engine holds the unreachable modes at zero: deflections need only the others.
@@ -358,19 +366,22 @@ pub fn run(
     let mut tracker = Tracker::new(sys.n_meshes());
     let mut next_sample = 0.0;
     let mut samples_taken = 0usize;
-    let static_energy = 0.5 * y_static.iter().zip(&sys.omega2).map(|(y, w2)| w2 * y * y).sum::<f64>();
     let energy_bound = 1e8 * static_energy.max(f64::MIN_POSITIVE);
     // Times within `eps` are the same instant (rounding of accumulated steps).
     let eps = 1e-9 * h;
     loop {
         if state.t + eps >= next_sample {
-            let work = match &engine {
-                Engine::Implicit(stepper) => Some(stepper.energy),
-                Engine::Explicit(_) | Engine::Exact(_) => None,
-            };
+            // Every engine accounts the work: the implicit ones by the midpoint rule, the
+            // explicit ones by augmented quadratures, the exact one in closed form.
+            let work = Some(match &engine {
+                Engine::Implicit(stepper) => stepper.energy,
+                Engine::Explicit(segmented) => segmented.work(),
+                Engine::Exact(propagator) => propagator.work(),
+            });
             let integrated = match &engine {
                 Engine::Exact(p) => p.stiffness(),
-                _ => None,
+                Engine::Explicit(s) => s.stiffness(),
+                Engine::Implicit(s) => s.stiffness(),
             };
             let (kinetic, strain) = emit(
                 &sys,
@@ -725,7 +736,8 @@ fn emit(
         b.resize(m, 0.0);
     }
     // The stiffness the state was integrated with: at a jump, the one before it (the
-    // jump's work is booked when the next step starts). The exact engine knows it.
+    // jump's work is booked when the next step starts). The engines know it (but at the
+    // start).
     match integrated {
         Some(stiffness) => k.copy_from_slice(stiffness),
         None => {
