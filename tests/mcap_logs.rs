@@ -262,6 +262,25 @@ fn the_logged_energy_balance_closes() {
     assert!(worst < 1e-8 * scale, "balance error {worst:e} J against {scale:e} J");
 }
 
+#[test]
+fn the_default_exact_integrator_logs_the_work_and_its_balance_closes() {
+    let log = tmp("exact-energy.mcap");
+    let out = geardyn(&["simulate", "--duration", "0.05", "--out", log.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let log = geardyn::output::log_reader::Log::open(&log).unwrap();
+    let energy = log.export("/energy").unwrap();
+    let column = |name: &str| energy.column(name).unwrap_or_else(|| panic!("no {name}"));
+    let (kinetic, strain) = (column("kinetic_j"), column("strain_j"));
+    let (dissipated, balance) = (column("dissipated_j"), column("balance_error_j"));
+    let scale = kinetic.iter().zip(&strain).map(|(k, s)| k + s).fold(0.0, f64::max);
+    let worst = balance.iter().map(|b| b.abs()).fold(0.0, f64::max);
+    // The exact propagator's balance is round-off (the log holds it in single precision).
+    assert!(worst < 1e-10 * scale, "balance error {worst:e} J against {scale:e} J");
+    // 2 % modal damping dissipates, never gives energy back.
+    assert!(dissipated.windows(2).all(|w| w[1] >= w[0]), "dissipation decreased");
+    assert!(*dissipated.last().unwrap() > 0.0);
+}
+
 /// Starts a long logged run; returns the child once its log holds `bytes`.
 fn start_long_run(log: &Path, bytes: u64) -> std::process::Child {
     let _ = std::fs::remove_file(log);

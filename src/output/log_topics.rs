@@ -8,7 +8,7 @@
 //! | `/meshes`   | per mesh (`.bevel.pinion_wheel`, `.stage1.sun_planet2` ...): `stiffness_n_per_m`, `force_n`, `transmission_error_m` |
 //! | `/bearings` | per supported body (`.stage1.sun` ...), the force of each bearing spring (`u_n` ..., `rho_x_n`; `theta_n_m` for angles) |
 //! | `/drive`    | `input_speed_rpm`, `input_speed_rad_s`, `motor_torque_n_m`, `load_torque_n_m`, `speed_rpm.<body>`, `mesh_frequency_hz.<mesh>` |
-//! | `/energy`   | `kinetic_j`, `strain_j`, and where the integrator accounts the work, `input_work_j`, `dissipated_j`, `parametric_work_j`, `balance_error_j` |
+//! | `/energy`   | `kinetic_j`, `strain_j`, `input_work_j`, `dissipated_j`, `parametric_work_j`, `balance_error_j` |
 //! | `/modal`    | `mode_NNN` modal coordinates (with modal projection, `--cutoff-hz`) |
 //! | `/scene`    | `foxglove.SceneUpdate`: the 3D view ([`super::scene`]) |
 //!
@@ -334,7 +334,7 @@ pub fn add_work_fields(energy: &mut Topic) {
     );
     energy.field(
         "balance_error_j",
-        "E(t) - E(0) - (input - dissipated + parametric): zero up to round-off (J)",
+        "E(t) - E(0) - (input - dissipated + parametric): zero up to round-off or the integrator's tolerance (J)",
     );
 }
 

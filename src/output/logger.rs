@@ -491,13 +491,8 @@ impl Worker {
             .collect();
         let modal_modes: Option<Vec<usize>> = settings.cutoff_hz.map(|_| sys.modes.iter().map(|m| m + 1).collect());
         let mut topics = log_topics::topics(&self.model, drive_bodies, modal_modes.as_deref());
-        let implicit = matches!(
-            settings.integrator,
-            crate::dynamics::run::Integrator::Newmark | crate::dynamics::run::Integrator::GeneralizedAlpha { .. }
-        );
-        if implicit {
-            log_topics::add_work_fields(&mut topics.energy);
-        }
+        // Every integrator accounts the work done (the energy balance).
+        log_topics::add_work_fields(&mut topics.energy);
         let add = |file: &mut LogFile, t: &Topic| file.add_json_channel(&t.name, &t.schema_name, &t.schema());
         let channels = Channels {
             bodies: add(&mut self.file, &topics.bodies)?,
@@ -636,11 +631,9 @@ impl Worker {
             self.file.write(channels.meshes, s.t, text)?;
             values.clear();
             values.extend([s.kinetic_j, s.strain_j]);
-            if topics.energy.fields.len() > 2 {
-                let w = s.work.unwrap_or_default();
-                let balance = energy - e0 - (w.input_j - w.dissipated_j + w.parametric_j);
-                values.extend([w.input_j, w.dissipated_j, w.parametric_j, balance]);
-            }
+            let w = s.work.unwrap_or_default();
+            let balance = energy - e0 - (w.input_j - w.dissipated_j + w.parametric_j);
+            values.extend([w.input_j, w.dissipated_j, w.parametric_j, balance]);
             topics.energy.message(values, text);
             self.file.write(channels.energy, s.t, text)?;
         }
