@@ -74,15 +74,16 @@
 //!   (tests/energy_balance.rs). Since E(x) = E_c(u) + f . y - 1/2 f . x_c, this equals
 //!   input + parametric - (E(t) - E(0)) summed over the intervals, computed from the
 //!   deviations (small) instead of the total energy (large near the static deflection).
-//!   Cost: one E_c(u) (O(r m)) per switch and per [`Propagator::work`] call, the
-//!   intervals between switches telescope.
+//!   Cost: one E_c(u) (O(r m)) per switch, the intervals between switches telescope;
+//!   a sample's open interval takes E_c(u) = E - f . y + 1/2 f . x_c from the energy the
+//!   run loop computes anyway (one dot product, [`Propagator::work`]).
 
 use std::collections::HashMap;
 
 use super::drive::{MeshDrive, SpeedProfile};
 use super::generalized_alpha::{State, Stats, Work, solve_small};
 use super::mesh_stiffness::Shape;
-use super::system::{ModalSystem, matvec_columns};
+use super::system::{ModalSystem, dot, matvec_columns};
 
 /// Components below this fraction of their vector's largest are zero when the reachable
 /// modal subspace is computed (round-off of symmetric mode shapes is ~1e-15).
@@ -147,6 +148,9 @@ struct Config {
     k: Vec<f64>,
     /// K_c^-1 f, padded to `ld`.
     y_static: Vec<f64>,
+    /// Its mesh deflections b_m^T K_c^-1 f, and f . K_c^-1 f.
+    static_deflection: Vec<f64>,
+    static_work_j: f64,
     /// rho >= ||A_c|| in the energy norm of the configuration.
     rho: f64,
     /// Times the configuration was entered.
@@ -184,8 +188,8 @@ pub struct Propagator<'a> {
     term: Vec<f64>,
     next: Vec<f64>,
     pub stats: Stats,
-    /// Work accounting (module doc): y on the reachable modes at the first advance.
-    origin: Option<Vec<f64>>,
+    /// Work accounting (module doc): f . y at the first advance.
+    origin: Option<f64>,
     /// The configuration integrated last (the same as `current` once it is looked up).
     last: Option<usize>,
     /// E_c(x - x_c) of `last` when it was entered.
@@ -261,19 +265,17 @@ impl<'a> Propagator<'a> {
     /// [`Propagator::advance_to`], in closed form (module doc): input f . (y - y_0),
     /// dissipated sum over the constant-configuration intervals of E_c(u_start) - E_c(u_end),
     /// parametric 1/2 sum_m (k+ - k-) delta_m^2 at each switch.
-    pub fn work(&self) -> Work {
+    ///
+    /// `energy_j` is the run loop's E = 1/2 v^T v + 1/2 y^T K_c y of the current state, so
+    /// that the open interval's E_c(u) = E - f . y + 1/2 f . x_c costs one dot product
+    /// (module doc; the cancellation near the static deflection is round-off of E).
+    pub fn work(&self, energy_j: f64) -> Work {
         let r = self.active.len();
-        let input_j = self.origin.as_ref().map_or(0.0, |y0| {
-            self.force
-                .iter()
-                .zip(&self.x[..r])
-                .zip(y0)
-                .map(|((f, y), y0)| f * (y - y0))
-                .sum()
+        let force_y = dot(&self.force, &self.x[..r]);
+        let input_j = self.origin.map_or(0.0, |f_y0| force_y - f_y0);
+        let open = self.last.map_or(0.0, |c| {
+            self.entry_energy_j - (energy_j - force_y + 0.5 * self.configs[c].static_work_j)
         });
-        let open = self
-            .last
-            .map_or(0.0, |c| self.entry_energy_j - self.deviation_energy(c));
         Work {
             input_j,
             dissipated_j: self.dissipated_j + open,
@@ -285,18 +287,24 @@ impl<'a> Propagator<'a> {
     /// from configuration c's static deflection, with u_y^T K_c u_y = sum_i w_i^2 u_i^2 +
     /// sum_m (k_m - k_m,mean) (b_m^T u_y)^2 (K_c's definition, [`Propagator::build`]).
     fn deviation_energy(&self, c: usize) -> f64 {
+        // Called at every sample and switch: kept to r + m short dot products.
         let (r, ld) = (self.active.len(), self.ld);
         let config = &self.configs[c];
-        let u = |i: usize| self.x[i] - config.y_static[i];
-        let mut twice: f64 = (0..r)
-            .map(|i| {
-                let (w, ui, vi) = (self.omega[i], u(i), self.x[ld + i]);
-                w * w * ui * ui + vi * vi
-            })
-            .sum();
-        for ((column, &k), &mean) in self.b.iter().zip(&config.stiffness).zip(&self.sys.mesh_mean) {
+        let (y, v) = (&self.x[..r], &self.x[ld..ld + r]);
+        let mut twice = dot(v, v);
+        for ((w, y), y_static) in self.omega.iter().zip(y).zip(&config.y_static) {
+            let u = y - y_static;
+            twice += w * w * u * u;
+        }
+        for (((column, &k), &mean), &static_d) in self
+            .b
+            .iter()
+            .zip(&config.stiffness)
+            .zip(&self.sys.mesh_mean)
+            .zip(&config.static_deflection)
+        {
             if k != mean {
-                let d: f64 = column.iter().enumerate().map(|(i, b)| b * u(i)).sum();
+                let d = dot(column, y) - static_d;
                 twice += (k - mean) * d * d;
             }
         }
@@ -321,7 +329,7 @@ impl<'a> Propagator<'a> {
         let r = self.active.len();
         for ((column, &k), &k_left) in self.b.iter().zip(&self.configs[c].stiffness).zip(&self.k_left) {
             if k != k_left {
-                let d: f64 = column.iter().zip(&self.x[..r]).map(|(b, y)| b * y).sum();
+                let d = dot(column, &self.x[..r]);
                 self.parametric_j += 0.5 * (k - k_left) * d * d;
             }
         }
@@ -351,7 +359,7 @@ impl<'a> Propagator<'a> {
             self.x[ld + c] = s.v[i];
         }
         if self.origin.is_none() {
-            self.origin = Some(self.x[..self.active.len()].to_vec());
+            self.origin = Some(dot(&self.force, &self.x[..self.active.len()]));
         }
         while s.t + eps < until {
             let event = self.next_event(drive, s.t, eps);
@@ -446,10 +454,14 @@ impl<'a> Propagator<'a> {
         let c_norm = (0..r)
             .map(|i| self.damping[i].abs() + self.mesh_damping.as_ref().map_or(0.0, |c| row_sum(c, i)))
             .fold(0.0f64, f64::max);
+        let static_deflection = self.b.iter().map(|column| dot(column, &y_static[..r])).collect();
+        let static_work_j = dot(&self.force, &y_static[..r]);
         Config {
             stiffness: k.to_vec(),
             k: kc,
             y_static,
+            static_deflection,
+            static_work_j,
             rho: lambda_max.sqrt() + c_norm,
             visits: 0,
             step: None,

@@ -373,11 +373,11 @@ pub fn run(
         if state.t + eps >= next_sample {
             // Every engine accounts the work: the implicit ones by the midpoint rule, the
             // explicit ones by augmented quadratures, the exact one in closed form.
-            let work = Some(match &engine {
+            let work = |energy_j: f64| match &engine {
                 Engine::Implicit(stepper) => stepper.energy,
                 Engine::Explicit(segmented) => segmented.work(),
-                Engine::Exact(propagator) => propagator.work(),
-            });
+                Engine::Exact(propagator) => propagator.work(energy_j),
+            };
             let integrated = match &engine {
                 Engine::Exact(p) => p.stiffness(),
                 Engine::Explicit(s) => s.stiffness(),
@@ -387,7 +387,7 @@ pub fn run(
                 &sys,
                 &drive,
                 &state,
-                work,
+                &work,
                 (support.as_ref(), integrated),
                 eps,
                 &mut buffers,
@@ -715,7 +715,8 @@ fn emit(
     sys: &ModalSystem,
     drive: &MeshDrive,
     s: &State,
-    work: Option<super::generalized_alpha::Work>,
+    // The work done, given the sample's energy E (J).
+    work: &dyn Fn(f64) -> super::generalized_alpha::Work,
     (support, integrated): (Option<&Support>, Option<&[f64]>),
     eps: f64,
     buffers: &mut SampleBuffers,
@@ -761,7 +762,7 @@ fn emit(
         mesh_force_n: force,
         kinetic_j,
         strain_j,
-        work,
+        work: Some(work(kinetic_j + strain_j)),
     });
     (kinetic_j, strain_j)
 }
