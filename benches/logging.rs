@@ -67,14 +67,15 @@ fn logged_default_rates(bencher: divan::Bencher) {
 
 fn summary() {
     let (s, k) = reference();
-    // Best of 3 wall times (s) and the log size (bytes) of a run of `duration_s`.
+    // Best of 7 wall times (s) and the log size (bytes) of a run of `duration_s`: the
+    // machine's noise (other builds, I/O) only ever adds time.
     let best = |options: Option<LogOptions>, duration_s: f64| {
-        (0..3)
+        (0..7)
             .map(|_| run_for(&s, &k, options, duration_s))
             .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
     };
     let (short, long) = (DURATION_S, LONG_S);
-    println!("\nMCAP logging on the reference at 1000 rpm, default exact integrator (best of 3):");
+    println!("\nMCAP logging on the reference at 1000 rpm, default exact integrator (best of 7):");
     let fixed = best(Some(LogOptions::default()), 1e-3).0 - best(None, 1e-3).0;
     println!(
         "  fixed cost of a log (file, provenance, modes.json attachment, finish): {:.1} ms",

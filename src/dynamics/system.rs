@@ -154,14 +154,21 @@ impl ModalSystem {
 
     /// Physical coordinates q = Phi_e y.
     pub fn physical(&self, y: &[f64]) -> Vec<f64> {
+        let mut q = Vec::new();
+        self.physical_into(y, &mut q);
+        q
+    }
+
+    /// [`ModalSystem::physical`] into a buffer that is reused.
+    pub fn physical_into(&self, y: &[f64], q: &mut Vec<f64>) {
+        q.clear();
+        q.resize(self.shapes.nrows(), 0.0);
         // Column by column: the shapes are stored column-major.
-        let mut q = vec![0.0; self.shapes.nrows()];
         for (c, &yc) in y.iter().enumerate().filter(|(_, y)| **y != 0.0) {
             for (qi, s) in q.iter_mut().zip(self.shapes.col(c).iter()) {
                 *qi += yc * s;
             }
         }
-        q
     }
 
     /// Modal force Phi_e^T F for a physical force vector F (N, or N m on angle DOFs).

@@ -150,6 +150,10 @@ pub struct McapLogger {
     strides: Strides,
     samples: usize,
     batch: Vec<OwnedSample>,
+    /// Batches the worker is done with, and their samples, for reuse: the time loop then
+    /// copies each sample into buffers it already has instead of allocating.
+    returned: Receiver<Vec<OwnedSample>>,
+    spare: Vec<OwnedSample>,
 }
 
 /// What the time loop hands to the worker.
@@ -162,6 +166,7 @@ enum Packet {
 }
 
 /// A copy of a [`Sample`], with what the worker is to write of it.
+#[derive(Default)]
 struct OwnedSample {
     t: f64,
     y: Vec<f64>,
@@ -175,6 +180,26 @@ struct OwnedSample {
     due: Due,
 }
 
+impl OwnedSample {
+    /// Copies `s` into this sample's buffers.
+    fn fill(&mut self, s: &Sample, due: Due) {
+        let copy = |to: &mut Vec<f64>, from: &[f64]| {
+            to.clear();
+            to.extend_from_slice(from);
+        };
+        self.t = s.t;
+        copy(&mut self.y, s.y);
+        copy(&mut self.v, s.v);
+        copy(&mut self.mesh_stiffness, s.mesh_stiffness);
+        copy(&mut self.transmission_error_m, s.transmission_error_m);
+        copy(&mut self.mesh_force_n, s.mesh_force_n);
+        self.kinetic_j = s.kinetic_j;
+        self.strain_j = s.strain_j;
+        self.work = s.work;
+        self.due = due;
+    }
+}
+
 /// Every how many run samples each group of topics is written (0: never).
 #[derive(Debug, Clone, Copy, Default)]
 struct Strides {
@@ -184,7 +209,7 @@ struct Strides {
 }
 
 /// Which groups of topics a sample feeds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 struct Due {
     log: bool,
     state: bool,
@@ -280,13 +305,16 @@ impl McapLogger {
             system: None,
             text: String::new(),
             values: Vec::new(),
+            q: Vec::new(),
+            qd: Vec::new(),
         };
         let failed = Arc::new(AtomicBool::new(false));
         let (sender, receiver) = sync_channel(QUEUE);
+        let (give_back, returned) = std::sync::mpsc::channel();
         let raised = failed.clone();
         let thread = std::thread::Builder::new()
             .name("mcap-log".into())
-            .spawn(move || worker.serve(receiver, &raised))
+            .spawn(move || worker.serve(receiver, &give_back, &raised))
             .map_err(|e| LogError {
                 path: path.to_path_buf(),
                 reason: format!("cannot start the log writer thread: {e}"),
@@ -300,6 +328,8 @@ impl McapLogger {
             strides: Strides::default(),
             samples: 0,
             batch: Vec::with_capacity(BATCH),
+            returned,
+            spare: Vec::new(),
         })
     }
 
@@ -363,18 +393,13 @@ impl Observer for McapLogger {
         let due = self.strides.due(self.samples);
         self.samples += 1;
         if due.log || due.state || due.scene {
-            let sample = OwnedSample {
-                t: s.t,
-                y: s.y.to_vec(),
-                v: s.v.to_vec(),
-                mesh_stiffness: s.mesh_stiffness.to_vec(),
-                transmission_error_m: s.transmission_error_m.to_vec(),
-                mesh_force_n: s.mesh_force_n.to_vec(),
-                kinetic_j: s.kinetic_j,
-                strain_j: s.strain_j,
-                work: s.work,
-                due,
-            };
+            if self.spare.is_empty()
+                && let Ok(batch) = self.returned.try_recv()
+            {
+                self.spare = batch;
+            }
+            let mut sample = self.spare.pop().unwrap_or_default();
+            sample.fill(s, due);
             self.batch.push(sample);
             if self.batch.len() >= BATCH {
                 self.send_batch();
@@ -417,11 +442,19 @@ struct Worker {
     system: Option<ModalSystem>,
     text: String,
     values: Vec<f64>,
+    /// Physical displacements and velocities of the sample being written.
+    q: Vec<f64>,
+    qd: Vec<f64>,
 }
 
 impl Worker {
     /// Writes packets until `Close` (or until the sender is gone), then finishes the file.
-    fn serve(&mut self, packets: Receiver<Packet>, failed: &AtomicBool) -> Result<(), LogError> {
+    fn serve(
+        &mut self,
+        packets: Receiver<Packet>,
+        give_back: &std::sync::mpsc::Sender<Vec<OwnedSample>>,
+        failed: &AtomicBool,
+    ) -> Result<(), LogError> {
         let mut first_error: Option<LogError> = None;
         let mut ending = Ending::Failed("the run ended without closing its log".into());
         for packet in packets.iter() {
@@ -438,7 +471,12 @@ impl Worker {
                     self.system = Some(sys);
                     r
                 }
-                Packet::Samples(batch) => batch.iter().try_for_each(|sample| self.sample(sample)),
+                Packet::Samples(batch) => {
+                    let written = batch.iter().try_for_each(|sample| self.sample(sample));
+                    // The time loop reuses the buffers (it may have stopped listening).
+                    let _ = give_back.send(batch);
+                    written
+                }
                 Packet::Finish(summary) => {
                     self.summary = Some(*summary);
                     Ok(())
@@ -574,12 +612,14 @@ impl Worker {
             return Ok(());
         };
         // Physical responses from the modal coordinates: q = Phi y.
-        let q = if due.state || due.scene {
-            system.physical(&s.y)
-        } else {
-            Vec::new()
-        };
-        let qd = if due.state { system.physical(&s.v) } else { Vec::new() };
+        let (q, qd) = (&mut self.q, &mut self.qd);
+        if due.state || due.scene {
+            system.physical_into(&s.y, q);
+        }
+        if due.state {
+            system.physical_into(&s.v, qd);
+        }
+        let (q, qd) = (&*q, &*qd);
         let energy = s.kinetic_j + s.strain_j;
         let e0 = *self.energy_at_start.get_or_insert(energy);
         let (text, values) = (&mut self.text, &mut self.values);

@@ -91,6 +91,9 @@ pub struct LogFile {
     next_channel: u16,
     sequence: u32,
     batch: Batch,
+    /// Batches the writer thread is done with, for reuse (no allocation per batch, and
+    /// no memory freed on another thread than the one that allocated it).
+    returned: Receiver<Batch>,
     last_send: Instant,
 }
 
@@ -119,11 +122,12 @@ impl LogFile {
             .create(BufWriter::with_capacity(1 << 20, file))
             .map_err(|e| err(e.to_string()))?;
         let (sender, receiver) = sync_channel(QUEUE);
+        let (give_back, returned) = std::sync::mpsc::channel();
         let error = Arc::new(Mutex::new(None));
         let thread_error = error.clone();
         let thread = std::thread::Builder::new()
             .name("mcap-write".into())
-            .spawn(move || serve(writer, receiver, &thread_error))
+            .spawn(move || serve(writer, receiver, &give_back, &thread_error))
             .map_err(|e| err(format!("cannot start the log writer thread: {e}")))?;
         Ok(Self {
             path: path.to_path_buf(),
@@ -134,6 +138,7 @@ impl LogFile {
             next_channel: 0,
             sequence: 0,
             batch: Batch::default(),
+            returned,
             last_send: Instant::now(),
         })
     }
@@ -176,7 +181,10 @@ impl LogFile {
         if self.batch.messages.is_empty() {
             return Ok(());
         }
-        let batch = std::mem::take(&mut self.batch);
+        let mut next = self.returned.try_recv().unwrap_or_default();
+        next.bytes.clear();
+        next.messages.clear();
+        let batch = std::mem::replace(&mut self.batch, next);
         self.send(Command::Messages(batch))
     }
 
@@ -270,7 +278,12 @@ impl Drop for LogFile {
 /// The writer thread: applies commands until the handle closes the queue, flushing at
 /// least every [`FLUSH_INTERVAL`], then finishes the file (also after an error, so that
 /// what was written stays readable).
-fn serve(mut writer: Writer<BufWriter<File>>, commands: Receiver<Command>, error: &Mutex<Option<String>>) {
+fn serve(
+    mut writer: Writer<BufWriter<File>>,
+    commands: Receiver<Command>,
+    give_back: &std::sync::mpsc::Sender<Batch>,
+    error: &Mutex<Option<String>>,
+) {
     let mut last_flush = Instant::now();
     let mut unflushed = false;
     let mut failed = false;
@@ -284,6 +297,13 @@ fn serve(mut writer: Writer<BufWriter<File>>, commands: Receiver<Command>, error
             continue;
         }
         let result = match command {
+            Some(Command::Messages(batch)) => {
+                unflushed = true;
+                let written = write_messages(&mut writer, &batch);
+                // The handle may be gone already: then the batch is simply dropped.
+                let _ = give_back.send(batch);
+                written
+            }
             Some(c) => {
                 unflushed = true;
                 apply(&mut writer, c)
@@ -320,6 +340,23 @@ fn record(error: &Mutex<Option<String>>, reason: String) {
     }
 }
 
+fn write_messages(writer: &mut Writer<BufWriter<File>>, batch: &Batch) -> Result<(), String> {
+    let mut start = 0;
+    for &(channel_id, sequence, ns, end) in &batch.messages {
+        let header = MessageHeader {
+            channel_id,
+            sequence,
+            log_time: ns,
+            publish_time: ns,
+        };
+        writer
+            .write_to_known_channel(&header, &batch.bytes[start..end])
+            .map_err(|e| e.to_string())?;
+        start = end;
+    }
+    Ok(())
+}
+
 fn apply(writer: &mut Writer<BufWriter<File>>, command: Command) -> Result<(), String> {
     let e = |e: mcap::McapError| e.to_string();
     match command {
@@ -331,22 +368,7 @@ fn apply(writer: &mut Writer<BufWriter<File>>, command: Command) -> Result<(), S
             .add_channel_with_id(id, schema_id, &topic, "json", &BTreeMap::new())
             .map(|_| ())
             .map_err(e),
-        Command::Messages(batch) => {
-            let mut start = 0;
-            for &(channel_id, sequence, ns, end) in &batch.messages {
-                let header = MessageHeader {
-                    channel_id,
-                    sequence,
-                    log_time: ns,
-                    publish_time: ns,
-                };
-                writer
-                    .write_to_known_channel(&header, &batch.bytes[start..end])
-                    .map_err(e)?;
-                start = end;
-            }
-            Ok(())
-        }
+        Command::Messages(batch) => write_messages(writer, &batch),
         Command::Metadata(record) => writer.write_metadata(&record).map_err(e),
         Command::Attachment { name, media_type, data } => writer
             .attach(&Attachment {
