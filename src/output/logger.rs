@@ -679,7 +679,7 @@ impl Worker {
         }
         if let (true, Some((entities, frames))) = (due.scene, channels.scene) {
             if self.scene.is_none() && q.iter().any(|x| *x != 0.0) {
-                let scene = Scene::new(&self.model, &self.scenario, self.options.magnification, &q);
+                let scene = Scene::new(&self.model, &self.scenario, self.options.magnification, q);
                 let mut entries = BTreeMap::new();
                 entries.insert("magnification".into(), scene.magnification.to_string());
                 entries.insert("frame_id".into(), super::scene::FRAME_ID.into());
@@ -701,7 +701,7 @@ impl Worker {
                 let pose = Pose {
                     t_s: s.t,
                     body_angle_rad: &angles,
-                    q: &q,
+                    q,
                 };
                 if self.entities_sent_s.is_none_or(|t| s.t >= t + ENTITY_REPEAT_S) {
                     scene.entities(s.t, text);
