@@ -119,7 +119,12 @@ pub fn symmetric_eigen(a: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>), Solve
 ///    each block scaled by a power of two to max |t_ij| in [1/2, 1) and solved by faer's
 ///    tridiagonal eigensolver (divide and conquer for blocks of 128 and more, else QR);
 /// 3. eigenpairs sorted, eigenvectors back-transformed by Q (faer's blocked Householder
-///    application, BLAS3).
+///    application, BLAS3, column blocks on all cores: [`back_transform`]).
+///
+/// Where the time goes at n = 2000 (one core): tridiagonalization 0.7 s (faer 0.24's is
+/// unblocked: each column's fused rank-2 update and product sweep the trailing matrix, so it
+/// is memory bound; its rayon version was slower here, 0.9-1.5 s), divide and conquer
+/// 0.38 s, back-transformation 0.35 s (0.22 s on two cores).
 ///
 /// Why the scaling: faer 0.24's divide and conquer (`tridiag_evd.rs`) does not scale its
 /// input (its QR algorithm does), while its secular-equation root finder
@@ -146,7 +151,9 @@ pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Re
         return Ok((vec![a[(0, 0)]], Mat::from_fn(1, 1, |_, _| 1.0)));
     }
     // Sequential: faer's rayon backend (+ rayon, crossbeam) showed no reliable gain on the
-    // shared 2-core machine (README, Benchmarks).
+    // shared 2-core machine (README, Benchmarks): its parallel tridiagonalization was
+    // slower, the other two phases 20 % faster. The back-transformation splits columns
+    // across cores itself.
     let par = Par::Seq;
     let mut params: SelfAdjointEvdParams = faer::Auto::<f64>::auto();
     if method == TridiagonalMethod::Qr {
@@ -226,13 +233,61 @@ pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Re
     let eigenvalues: Vec<f64> = order.iter().map(|&i| lambda[i]).collect();
     let mut u = Mat::from_fn(n, n, |i, j| w[(i, order[j])]);
     drop(w);
-    apply_block_householder_sequence_on_the_left_in_place_with_conj(
+    back_transform(
         trid.as_ref().submatrix(1, 0, n - 1, n - 1),
         householder.as_ref(),
-        Conj::No,
         u.as_mut().subrows_mut(1, n - 1),
-        par,
+        bs,
         stack,
-    );
+    )?;
     Ok((eigenvalues, u))
+}
+
+/// U <- Q U for Q's reflectors: the columns of U are independent, so above a few hundred
+/// columns they are split between the machine's cores (scoped threads, each with its own
+/// workspace; the level-3 kernels inside stay sequential). Measured on the 2,000-DOF
+/// benchmark: 320-350 ms sequential, 210-230 ms on two cores (memory bandwidth bounds it).
+fn back_transform(
+    reflectors: MatRef<'_, f64>,
+    householder: MatRef<'_, f64>,
+    u: faer::MatMut<'_, f64>,
+    block_size: usize,
+    stack: &mut MemStack,
+) -> Result<(), SolveError> {
+    let (rows, cols) = (u.nrows(), u.ncols());
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get()).min(8);
+    let apply = |u: faer::MatMut<'_, f64>, stack: &mut MemStack| {
+        apply_block_householder_sequence_on_the_left_in_place_with_conj(
+            reflectors,
+            householder,
+            Conj::No,
+            u,
+            Par::Seq,
+            stack,
+        )
+    };
+    if threads < 2 || cols < 256 {
+        apply(u, stack);
+        return Ok(());
+    }
+    let width = cols.div_ceil(threads);
+    let mut parts = Vec::new();
+    let mut rest = u;
+    while rest.ncols() > width {
+        let (part, tail) = rest.split_at_col_mut(width);
+        parts.push(part);
+        rest = tail;
+    }
+    parts.push(rest);
+    let scratch = apply_block_householder_sequence_on_the_left_in_place_scratch::<f64>(rows, block_size, width);
+    let mut memories = Vec::new();
+    for _ in &parts {
+        memories.push(MemBuffer::try_new(scratch).map_err(|_| SolveError::OutOfMemory(rows + 1))?);
+    }
+    std::thread::scope(|scope| {
+        for (part, memory) in parts.into_iter().zip(&mut memories) {
+            scope.spawn(move || apply(part, MemStack::new(memory)));
+        }
+    });
+    Ok(())
 }
