@@ -199,6 +199,8 @@ pub struct Propagator<'a> {
     parametric_j: f64,
     /// The stiffness of the configuration left at a switch.
     k_left: Vec<f64>,
+    /// Mesh deflections b_m^T y at a switch (workspace).
+    deflection: Vec<f64>,
 }
 
 impl<'a> Propagator<'a> {
@@ -258,6 +260,7 @@ impl<'a> Propagator<'a> {
             dissipated_j: 0.0,
             parametric_j: 0.0,
             k_left: vec![0.0; sys.n_meshes()],
+            deflection: Vec::with_capacity(sys.n_meshes()),
         }
     }
 
@@ -286,8 +289,10 @@ impl<'a> Propagator<'a> {
     /// E_c(u) = 1/2 u_y^T K_c u_y + 1/2 u_v^T u_v of the deviation u = x - x_c of the state
     /// from configuration c's static deflection, with u_y^T K_c u_y = sum_i w_i^2 u_i^2 +
     /// sum_m (k_m - k_m,mean) (b_m^T u_y)^2 (K_c's definition, [`Propagator::build`]).
-    fn deviation_energy(&self, c: usize) -> f64 {
-        // Called at every sample and switch: kept to r + m short dot products.
+    /// `deflection`: b_m^T y of the current state, per mesh (shared by the two
+    /// configurations of a switch).
+    fn deviation_energy(&self, c: usize, deflection: &[f64]) -> f64 {
+        // Called twice at every switch: r products and one term per mesh.
         let (r, ld) = (self.active.len(), self.ld);
         let config = &self.configs[c];
         let (y, v) = (&self.x[..r], &self.x[ld..ld + r]);
@@ -296,17 +301,14 @@ impl<'a> Propagator<'a> {
             let u = y - y_static;
             twice += w * w * u * u;
         }
-        for (((column, &k), &mean), &static_d) in self
-            .b
+        for (((&d, &k), &mean), &static_d) in deflection
             .iter()
             .zip(&config.stiffness)
             .zip(&self.sys.mesh_mean)
             .zip(&config.static_deflection)
         {
-            if k != mean {
-                let d = dot(column, y) - static_d;
-                twice += (k - mean) * d * d;
-            }
+            let u = d - static_d;
+            twice += (k - mean) * u * u;
         }
         0.5 * twice
     }
@@ -317,23 +319,24 @@ impl<'a> Propagator<'a> {
     /// there and is not right-continuous).
     fn enter(&mut self, drive: &MeshDrive, t: f64, probe: f64) -> usize {
         use super::generalized_alpha::Drive;
+        let r = self.active.len();
+        let mut deflection = std::mem::take(&mut self.deflection);
+        deflection.clear();
+        deflection.extend(self.b.iter().map(|column| dot(column, &self.x[..r])));
         match self.last {
             Some(last) => {
-                self.dissipated_j += self.entry_energy_j - self.deviation_energy(last);
+                self.dissipated_j += self.entry_energy_j - self.deviation_energy(last, &deflection);
                 self.k_left.copy_from_slice(&self.configs[last].stiffness);
             }
             None => drive.mesh_stiffness(t, &mut self.k_left),
         }
         // May empty the cache: `last` is not used again before it is replaced.
         let c = self.config_at(drive, probe);
-        let r = self.active.len();
-        for ((column, &k), &k_left) in self.b.iter().zip(&self.configs[c].stiffness).zip(&self.k_left) {
-            if k != k_left {
-                let d = dot(column, &self.x[..r]);
-                self.parametric_j += 0.5 * (k - k_left) * d * d;
-            }
+        for ((&d, &k), &k_left) in deflection.iter().zip(&self.configs[c].stiffness).zip(&self.k_left) {
+            self.parametric_j += 0.5 * (k - k_left) * d * d;
         }
-        self.entry_energy_j = self.deviation_energy(c);
+        self.entry_energy_j = self.deviation_energy(c, &deflection);
+        self.deflection = deflection;
         self.last = Some(c);
         c
     }
