@@ -257,18 +257,28 @@ pub fn render_inspection(path: &std::path::Path, log: &super::log_reader::Inspec
     if let Some(reason) = &log.truncated {
         let _ = writeln!(out, "warning: {reason}");
     }
+    // Columns as wide as their longest entry.
+    let schema = |c: &crate::output::log_reader::ChannelInfo| format!("{} ({})", c.schema_name, c.schema_encoding);
+    let topic_width = log.channels.iter().map(|c| c.topic.len()).chain([5]).max().unwrap_or(5);
+    let schema_width = log
+        .channels
+        .iter()
+        .map(|c| schema(c).len())
+        .chain([6])
+        .max()
+        .unwrap_or(6);
     let _ = writeln!(
         out,
-        "\n{:<40} {:<24} {:>9} {:>12} {:>12}",
+        "\n{:<topic_width$} {:<schema_width$} {:>9} {:>12} {:>12}",
         "topic", "schema", "messages", "from [s]", "to [s]"
     );
     for c in &log.channels {
         let (a, b) = c.time_range_s.unwrap_or((f64::NAN, f64::NAN));
         let _ = writeln!(
             out,
-            "{:<40} {:<24} {:>9} {:>12.6} {:>12.6}",
+            "{:<topic_width$} {:<schema_width$} {:>9} {:>12.6} {:>12.6}",
             c.topic,
-            format!("{} ({})", c.schema_name, c.schema_encoding),
+            schema(c),
             c.messages,
             a,
             b
