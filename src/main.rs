@@ -263,6 +263,8 @@ struct LogArgs {
     log_rate: f64,
     /// Messages per simulated second on the /bodies, /bearings, /drive and /modal topics of
     /// the log [Hz]: every DOF's displacement and velocity, ten times the data of /meshes.
+    /// Below twice the highest mesh frequency the body motion at mesh frequency aliases:
+    /// take spectra from /meshes, or raise this.
     #[arg(long, default_value_t = 500.0)]
     state_rate: f64,
     /// Frames per simulated second of the 3D view in the log [Hz]; 0 for none.
