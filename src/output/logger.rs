@@ -1,8 +1,9 @@
 //! The MCAP logger: one observer of the time loop that writes every topic of
 //! [`super::log_topics`], the 3D view of [`super::scene`], and the run's provenance.
 //!
-//! The observer only copies each logged sample to a worker thread, which reconstructs the
-//! physical responses, formats the JSON and compresses the chunks: the time loop does not
+//! The observer only copies each logged sample (into recycled buffers) to a worker thread,
+//! which reconstructs the physical responses and formats the JSON; the file's own writer
+//! thread ([`super::mcap_log`]) compresses and writes the chunks. The time loop does not
 //! wait for the log (a bounded queue holds it back only if the log falls far behind).
 //!
 //! Provenance (so that a log alone reproduces its run): a `geardyn` metadata record (version,
