@@ -186,7 +186,6 @@ impl Log {
     /// column names. `path` is a topic, or a Foxglove message path into one
     /// (`/meshes.bevel.pinion_wheel`): the fields below that object, named from there.
     pub fn export(&self, path: &str) -> Result<Table, ReadError> {
-        let topic = path;
         let mut ids = Vec::new();
         // The matched topic's length and the object path within its messages.
         let mut matched: Option<(usize, Vec<String>)> = None;
@@ -220,7 +219,7 @@ impl Log {
                     let t_s = header.log_time as f64 * 1e-9;
                     let bad = |reason: String| ReadError::BadMessage {
                         path: self.path.clone(),
-                        topic: topic.into(),
+                        topic: path.into(),
                         t_s,
                         reason,
                     };
@@ -265,7 +264,7 @@ impl Log {
         if ids.is_empty() {
             return Err(ReadError::NoTopic {
                 path: self.path.clone(),
-                topic: topic.into(),
+                topic: path.into(),
                 available: topics.into_iter().collect(),
             });
         }

@@ -297,16 +297,9 @@ fn serve(
             continue;
         }
         let result = match command {
-            Some(Command::Messages(batch)) => {
-                unflushed = true;
-                let written = write_messages(&mut writer, &batch);
-                // The handle may be gone already: then the batch is simply dropped.
-                let _ = give_back.send(batch);
-                written
-            }
             Some(c) => {
                 unflushed = true;
-                apply(&mut writer, c)
+                apply(&mut writer, c, give_back)
             }
             None => Ok(()),
         };
@@ -357,7 +350,12 @@ fn write_messages(writer: &mut Writer<BufWriter<File>>, batch: &Batch) -> Result
     Ok(())
 }
 
-fn apply(writer: &mut Writer<BufWriter<File>>, command: Command) -> Result<(), String> {
+/// Carries out one command; a batch of messages goes back to the handle for reuse.
+fn apply(
+    writer: &mut Writer<BufWriter<File>>,
+    command: Command,
+    give_back: &std::sync::mpsc::Sender<Batch>,
+) -> Result<(), String> {
     let e = |e: mcap::McapError| e.to_string();
     match command {
         Command::Schema { id, name, schema } => writer
@@ -368,7 +366,12 @@ fn apply(writer: &mut Writer<BufWriter<File>>, command: Command) -> Result<(), S
             .add_channel_with_id(id, schema_id, &topic, "json", &BTreeMap::new())
             .map(|_| ())
             .map_err(e),
-        Command::Messages(batch) => write_messages(writer, &batch),
+        Command::Messages(batch) => {
+            let written = write_messages(writer, &batch);
+            // The handle may be gone already: then the batch is simply dropped.
+            let _ = give_back.send(batch);
+            written
+        }
         Command::Metadata(record) => writer.write_metadata(&record).map_err(e),
         Command::Attachment { name, media_type, data } => writer
             .attach(&Attachment {
