@@ -349,6 +349,23 @@ struct ModesArgs {
     magnify: Option<f64>,
 }
 
+/// Prints to stdout, ignoring write errors: a closed pipe (`geardyn modes | head`) must not
+/// panic the program, nor stop a run whose log is still being written.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// [`out!`] with a newline.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 fn parse_range(text: &str) -> Result<(usize, usize), String> {
     let (a, b) = text.split_once('-').ok_or("expected FIRST-LAST, e.g. 2-13")?;
     let a: usize = a
@@ -513,7 +530,7 @@ fn run_modes(args: ModesArgs) -> Result<(), CliError> {
     };
     let study = pipeline::study(loaded, &options)?;
     let (model, modal) = (&study.model, &study.modal);
-    println!(
+    outln!(
         "{}: {} DOF, {} springs ({} meshes), {} modes",
         model.name,
         model.n_dofs(),
@@ -521,26 +538,26 @@ fn run_modes(args: ModesArgs) -> Result<(), CliError> {
         model.meshes.len(),
         modal.modes.len()
     );
-    println!("\nNatural frequencies by class (cf. the reference's Table 3)\n");
-    print!("{}", report::render_class_table(model, modal));
-    println!("\nDominant motion and strain per mode\n");
-    print!("{}", report::render_dominant_table(model, modal));
+    outln!("\nNatural frequencies by class (cf. the reference's Table 3)\n");
+    out!("{}", report::render_class_table(model, modal));
+    outln!("\nDominant motion and strain per mode\n");
+    out!("{}", report::render_dominant_table(model, modal));
     match geardyn::dynamics::kinematics::Kinematics::new(model, modal) {
         Ok(k) => {
-            println!("\nNominal kinematics\n");
-            print!("{}", report::render_kinematics(model, &k, args.rpm));
+            outln!("\nNominal kinematics\n");
+            out!("{}", report::render_kinematics(model, &k, args.rpm));
         }
-        Err(e) => println!("\nNominal kinematics: not available ({e})"),
+        Err(e) => outln!("\nNominal kinematics: not available ({e})"),
     }
     if args.sensitivity {
-        println!("\nSensitivity of each frequency to the stiffness parameters\n");
-        print!("{}", report::render_sensitivity(model, modal, args.top));
+        outln!("\nSensitivity of each frequency to the stiffness parameters\n");
+        out!("{}", report::render_sensitivity(model, modal, args.top));
     }
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&json::modal_json(model, modal))
             .map_err(|e| CliError::Other(e.to_string()))?;
         std::fs::write(path, text).map_err(|e| CliError::Other(format!("cannot write {}: {e}", path.display())))?;
-        println!("\nwrote {}", path.display());
+        outln!("\nwrote {}", path.display());
     }
     if let (Some(mode), Some(path)) = (args.animate, &args.out) {
         let Some(m) = modal.modes.get(mode.wrapping_sub(1)) else {
@@ -567,7 +584,7 @@ fn run_modes(args: ModesArgs) -> Result<(), CliError> {
             .write_mode_metadata(&mut file, mode, m.frequency_hz, magnification)
             .map_err(other)?;
         file.finish().map_err(other)?;
-        println!(
+        outln!(
             "\nwrote mode {mode} ({:.2} Hz) as a 3D animation to {}",
             m.frequency_hz,
             path.display()
@@ -577,7 +594,7 @@ fn run_modes(args: ModesArgs) -> Result<(), CliError> {
         let (first, last) = args.plot_modes;
         let files = figures::write_mode_figures(dir, model, modal, first, last, args.modes_per_figure)
             .map_err(|e| CliError::Other(e.to_string()))?;
-        println!("\nwrote {} plots into {}", files.len(), dir.display());
+        outln!("\nwrote {} plots into {}", files.len(), dir.display());
     }
     Ok(())
 }
@@ -646,8 +663,8 @@ fn run_simulate(args: SimulateArgs) -> Result<(), CliError> {
         start: run::Start::StaticEquilibrium,
         ste_amplitude_m: args.ste_um * 1e-6,
     };
-    println!("{}: {} DOF, {} meshes", model.name, model.n_dofs(), model.meshes.len());
-    print!("{}", report::render_kinematics(model, &kinematics, args.rpm));
+    outln!("{}: {} DOF, {} meshes", model.name, model.n_dofs(), model.meshes.len());
+    out!("{}", report::render_kinematics(model, &kinematics, args.rpm));
     let mut progress = geardyn::output::progress::ProgressObserver::new(args.duration);
     let mut stop = geardyn::dynamics::record::StopFlag(stop_flag());
     let mut log = open_log(args.out.as_deref(), &study, &kinematics, &args.log)?;
@@ -668,9 +685,9 @@ fn run_simulate(args: SimulateArgs) -> Result<(), CliError> {
     };
     let kept = close_log(log, result.as_ref().err())?;
     let summary = result.map_err(|e| run_error(&e, &kept))?;
-    print!("{}", report::render_run_summary(&summary));
+    out!("{}", report::render_run_summary(&summary));
     if let Some(path) = &args.out {
-        println!(
+        outln!(
             "wrote log {} (open in Foxglove with docs/foxglove-layout.json)",
             path.display()
         );
@@ -678,7 +695,7 @@ fn run_simulate(args: SimulateArgs) -> Result<(), CliError> {
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&summary).map_err(|e| CliError::Other(e.to_string()))?;
         std::fs::write(path, text).map_err(|e| CliError::Other(format!("cannot write {}: {e}", path.display())))?;
-        println!("wrote {}", path.display());
+        outln!("wrote {}", path.display());
     }
     Ok(())
 }
@@ -686,7 +703,7 @@ fn run_simulate(args: SimulateArgs) -> Result<(), CliError> {
 fn run_inspect(args: InspectArgs) -> Result<(), CliError> {
     let log = log_reader::Log::open(&args.log).map_err(other)?;
     let inspection = log.inspect().map_err(other)?;
-    print!("{}", report::render_inspection(&args.log, &inspection));
+    out!("{}", report::render_inspection(&args.log, &inspection));
     Ok(())
 }
 
@@ -699,7 +716,7 @@ fn run_export(args: ExportArgs) -> Result<(), CliError> {
     match &args.csv {
         Some(path) => {
             std::fs::write(path, table.to_csv()).map_err(|e| other(format!("cannot write {}: {e}", path.display())))?;
-            println!(
+            outln!(
                 "wrote {} rows x {} columns of {} to {}",
                 table.rows.len(),
                 table.columns.len() + 1,
@@ -707,7 +724,7 @@ fn run_export(args: ExportArgs) -> Result<(), CliError> {
                 path.display()
             );
         }
-        None => print!("{}", table.to_csv()),
+        None => out!("{}", table.to_csv()),
     }
     Ok(())
 }
@@ -823,7 +840,7 @@ fn run_runup(args: RunupArgs) -> Result<(), CliError> {
     let dir = args
         .out
         .unwrap_or_else(|| PathBuf::from("logs").join(format!("runup-{name}")));
-    println!(
+    outln!(
         "{}: {} DOF, {} meshes; run-up {} -> {} rpm in {} s",
         study.model.name,
         study.model.n_dofs(),
@@ -860,7 +877,7 @@ fn run_runup(args: RunupArgs) -> Result<(), CliError> {
     };
     let files = runup::write_report(&dir, &report).map_err(|e| CliError::Other(e.to_string()))?;
     let matched = report.resonances.iter().filter(|r| r.matched.is_some()).count();
-    println!(
+    outln!(
         "{} critical speeds in range ({} suppressed by phasing); {} resonance peaks, {} matched to a mode",
         report.critical_speeds.speeds.len(),
         report.critical_speeds.suppressed.len(),
@@ -868,14 +885,14 @@ fn run_runup(args: RunupArgs) -> Result<(), CliError> {
         matched
     );
     if !report.resonances.is_empty() {
-        println!("\nLargest resonance peaks (all in report.md)\n");
-        print!("{}", runup::render_top_resonances(&report, 8));
-        println!();
+        outln!("\nLargest resonance peaks (all in report.md)\n");
+        out!("{}", runup::render_top_resonances(&report, 8));
+        outln!();
     }
     for n in &report.notes {
-        println!("note: {n}");
+        outln!("note: {n}");
     }
-    println!(
+    outln!(
         "simulated {} s in {:.3} s wall; study {:.3} s; wrote {} files into {}",
         options.duration_s,
         report.run.wall_s,
@@ -884,7 +901,7 @@ fn run_runup(args: RunupArgs) -> Result<(), CliError> {
         dir.display()
     );
     if !args.no_log {
-        println!(
+        outln!(
             "run-up log: {} (open in Foxglove with docs/foxglove-layout.json)",
             log_path.display()
         );
@@ -906,7 +923,7 @@ fn run_all(args: RunArgs) -> Result<(), CliError> {
         unreachable!("`geardyn modes` parses as the modes command")
     };
     run_modes(modes)?;
-    println!("\nRun-up through the critical speeds\n");
+    outln!("\nRun-up through the critical speeds\n");
     let out: Vec<String> = args
         .out
         .iter()
@@ -927,20 +944,20 @@ fn run_spectrum(args: SpectrumArgs) -> Result<(), CliError> {
         ..Default::default()
     };
     let s = log_spectrum::log_spectrum(&args.log, &args.topic, &options).map_err(other)?;
-    println!(
+    outln!(
         "{} {}: {} samples at {:.0} Hz, input speed {:.1} rpm",
         s.topic, s.field, s.samples, s.sample_rate_hz, s.input_speed_rpm
     );
     let meshes: Vec<String> = s.mesh_hz.iter().map(|(n, f)| format!("{n} {f:.2} Hz")).collect();
-    println!("mesh frequencies: {}\n", meshes.join(", "));
-    println!("{:>12} {:>14}  label", "f [Hz]", "amplitude");
+    outln!("mesh frequencies: {}\n", meshes.join(", "));
+    outln!("{:>12} {:>14}  label", "f [Hz]", "amplitude");
     for p in &s.peaks {
-        println!("{:>12.2} {:>14.4e}  {}", p.frequency_hz, p.amplitude, p.label);
+        outln!("{:>12.2} {:>14.4e}  {}", p.frequency_hz, p.amplitude, p.label);
     }
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&s).map_err(other)?;
         std::fs::write(path, text).map_err(|e| other(format!("cannot write {}: {e}", path.display())))?;
-        println!("wrote {}", path.display());
+        outln!("wrote {}", path.display());
     }
     Ok(())
 }

@@ -196,3 +196,24 @@ fn damping_options_reach_the_run() {
     let bad = geardyn(&["simulate", "--duration", "0.01", "--damping-per-mode", "0.01,0.02"]);
     assert!(String::from_utf8_lossy(&bad.stderr).contains("2 damping ratios for 80 retained modes"));
 }
+
+#[test]
+fn a_closed_stdout_does_not_panic() {
+    // `geardyn simulate | head -1`: the reader goes away after the first line.
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_geardyn"))
+        .args(["simulate", "--rpm", "1000", "--duration", "0.05"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut first).unwrap();
+    assert!(first.contains("81 DOF"), "{first}");
+    // The pipe is closed here, before the program prints the rest.
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
