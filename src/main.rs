@@ -946,7 +946,11 @@ fn run_spectrum(args: SpectrumArgs) -> Result<(), CliError> {
     let s = log_spectrum::log_spectrum(&args.log, &args.topic, &options).map_err(other)?;
     outln!(
         "{} {}: {} samples at {:.0} Hz, input speed {:.1} rpm",
-        s.topic, s.field, s.samples, s.sample_rate_hz, s.input_speed_rpm
+        s.topic,
+        s.field,
+        s.samples,
+        s.sample_rate_hz,
+        s.input_speed_rpm
     );
     let meshes: Vec<String> = s.mesh_hz.iter().map(|(n, f)| format!("{n} {f:.2} Hz")).collect();
     outln!("mesh frequencies: {}\n", meshes.join(", "));

@@ -209,7 +209,9 @@ fn a_closed_stdout_does_not_panic() {
         .spawn()
         .unwrap();
     let mut first = String::new();
-    BufReader::new(child.stdout.take().unwrap()).read_line(&mut first).unwrap();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
     assert!(first.contains("81 DOF"), "{first}");
     // The pipe is closed here, before the program prints the rest.
     let out = child.wait_with_output().unwrap();

@@ -182,18 +182,21 @@ struct OwnedSample {
 }
 
 impl OwnedSample {
-    /// Copies `s` into this sample's buffers.
+    /// Copies what the due topics need of `s` into this sample's buffers (the others are
+    /// left empty): the time loop pays only for what is logged.
     fn fill(&mut self, s: &Sample, due: Due) {
-        let copy = |to: &mut Vec<f64>, from: &[f64]| {
+        let copy = |to: &mut Vec<f64>, from: &[f64], needed: bool| {
             to.clear();
-            to.extend_from_slice(from);
+            if needed {
+                to.extend_from_slice(from);
+            }
         };
         self.t = s.t;
-        copy(&mut self.y, s.y);
-        copy(&mut self.v, s.v);
-        copy(&mut self.mesh_stiffness, s.mesh_stiffness);
-        copy(&mut self.transmission_error_m, s.transmission_error_m);
-        copy(&mut self.mesh_force_n, s.mesh_force_n);
+        copy(&mut self.y, s.y, due.state || due.scene);
+        copy(&mut self.v, s.v, due.state);
+        copy(&mut self.mesh_stiffness, s.mesh_stiffness, due.log);
+        copy(&mut self.transmission_error_m, s.transmission_error_m, due.log);
+        copy(&mut self.mesh_force_n, s.mesh_force_n, due.log);
         self.kinetic_j = s.kinetic_j;
         self.strain_j = s.strain_j;
         self.work = s.work;
