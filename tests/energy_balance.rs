@@ -10,17 +10,19 @@
 
 use std::f64::consts::PI;
 
-use faer::Mat;
-use geardyn::dynamics::drive::{MeshDrive, SpeedProfile};
+use geardyn::dynamics::drive::SpeedProfile;
 use geardyn::dynamics::explicit::{Method, Segmented};
 use geardyn::dynamics::generalized_alpha::{State, Work};
 use geardyn::dynamics::kinematics::Kinematics;
-use geardyn::dynamics::mesh_stiffness::{MeshStiffness, Shape};
+use geardyn::dynamics::mesh_stiffness::Shape;
 use geardyn::dynamics::record::Recorder;
 use geardyn::dynamics::run::{self, Integrator, RunSettings, RunSummary, Start, StiffnessModel};
 use geardyn::dynamics::system::{Damping, ModalSystem};
 use geardyn::pipeline::{self, Study};
 use geardyn::scenario;
+
+mod common;
+use common::one_dof;
 
 fn reference() -> (Study, Kinematics) {
     let study = pipeline::study(scenario::load_reference().unwrap(), &Default::default()).unwrap();
@@ -330,31 +332,13 @@ fn ramped_stiffness_closes_the_balance() {
 fn fourier_stiffness_closes_the_balance() {
     let w = 2.0 * PI * 40.0;
     let k = w * w;
-    let sys = ModalSystem::from_parts(
-        vec![k],
-        vec![2.0 * 0.01 * w],
-        Mat::from_fn(1, 1, |_, _| 1.0),
-        vec![k],
-        vec![0.0],
-        Mat::from_fn(1, 1, |_, _| 1.0),
-        vec![0],
-    );
-    let law = MeshStiffness {
-        mean_n_per_m: k,
-        shape: Shape::Fourier {
-            harmonics: vec![(0.3, 0.4)],
-        },
-        phase_cycles: 0.0,
+    let sys = one_dof::system(k, 2.0 * 0.01 * w);
+    // 23 mesh cycles per second.
+    let shape = Shape::Fourier {
+        harmonics: vec![(0.3, 0.4)],
     };
-    let drive = MeshDrive {
-        laws: vec![law.clone()],
-        cycles_per_input_rad: vec![1.0],
-        // 23 mesh cycles per second.
-        speed: SpeedProfile::Constant { rad_s: 23.0 },
-        force: Box::new(|_, out| out[0] = 2.0),
-        force_is_constant: true,
-        transmission_error: Default::default(),
-    };
+    let drive = one_dof::constant_force_drive(k, shape, 23.0, 2.0);
+    let law = drive.laws[0].clone();
     let y0 = 1.0 / k;
     let mut seg = Segmented::new(&sys, Method::Dopri5, 1e-9, y0, 0.5 * k * y0 * y0);
     let mut s = State {

@@ -4,40 +4,13 @@
 
 use std::f64::consts::PI;
 
-use faer::Mat;
-use geardyn::dynamics::drive::{MeshDrive, SpeedProfile};
+use geardyn::dynamics::drive::MeshDrive;
 use geardyn::dynamics::generalized_alpha::{Parameters, State, Stepper};
-use geardyn::dynamics::mesh_stiffness::{MeshStiffness, Shape};
+use geardyn::dynamics::mesh_stiffness::Shape;
 use geardyn::dynamics::system::ModalSystem;
 
-/// One unit mass on one mesh spring of mean stiffness k: w^2 = k, b = 1.
-fn one_dof(k: f64, c: f64) -> ModalSystem {
-    ModalSystem::from_parts(
-        vec![k],
-        vec![c],
-        Mat::from_fn(1, 1, |_, _| 1.0),
-        vec![k],
-        vec![0.0],
-        Mat::from_fn(1, 1, |_, _| 1.0),
-        vec![0],
-    )
-}
-
-/// Mesh with the given shape, one cycle per input radian, input at `rad_s`.
-fn drive(k: f64, shape: Shape, rad_s: f64, force: impl Fn(f64) -> f64 + Send + Sync + 'static) -> MeshDrive {
-    MeshDrive {
-        laws: vec![MeshStiffness {
-            mean_n_per_m: k,
-            shape,
-            phase_cycles: 0.0,
-        }],
-        cycles_per_input_rad: vec![1.0],
-        speed: SpeedProfile::Constant { rad_s },
-        force: Box::new(move |t, out| out[0] = force(t)),
-        force_is_constant: false,
-        transmission_error: Default::default(),
-    }
-}
+mod common;
+use common::one_dof::{self, drive};
 
 fn run<'a>(sys: &'a ModalSystem, d: &MeshDrive, p: Parameters, h: f64, y0: f64, t_end: f64) -> (State, Stepper<'a>) {
     let mut stepper = Stepper::new(sys, p, h);
@@ -51,7 +24,7 @@ fn run<'a>(sys: &'a ModalSystem, d: &MeshDrive, p: Parameters, h: f64, y0: f64, 
 #[test]
 fn free_vibration_matches_the_analytic_solution() {
     let (w, zeta) = (2.0 * PI * 50.0, 0.05);
-    let sys = one_dof(w * w, 2.0 * zeta * w);
+    let sys = one_dof::system(w * w, 2.0 * zeta * w);
     let d = drive(w * w, Shape::Constant, 1.0, |_| 0.0);
     let t_end = 0.1;
     let (s, _) = run(&sys, &d, Parameters::newmark(), 1.0 / (50.0 * 400.0), 1e-3, t_end);
@@ -64,7 +37,7 @@ fn free_vibration_matches_the_analytic_solution() {
 fn forced_response_matches_the_analytic_solution() {
     // Undamped, from rest, f = f0 sin(W t): y = f0 / (w^2 - W^2) (sin W t - W / w sin w t).
     let (w, big_w, f0) = (2.0 * PI * 40.0, 2.0 * PI * 25.0, 3.0);
-    let sys = one_dof(w * w, 0.0);
+    let sys = one_dof::system(w * w, 0.0);
     let d = drive(w * w, Shape::Constant, 1.0, move |t| f0 * (big_w * t).sin());
     let t_end = 0.2;
     let (s, _) = run(&sys, &d, Parameters::newmark(), 1e-5, 0.0, t_end);
@@ -76,7 +49,7 @@ fn forced_response_matches_the_analytic_solution() {
 #[test]
 fn newmark_conserves_energy_over_1000_periods() {
     let w = 2.0 * PI * 100.0;
-    let sys = one_dof(w * w, 0.0);
+    let sys = one_dof::system(w * w, 0.0);
     let d = drive(w * w, Shape::Constant, 1.0, |_| 0.0);
     let period = 1.0 / 100.0;
     let mut stepper = Stepper::new(&sys, Parameters::newmark(), period / 20.0);
@@ -95,7 +68,7 @@ fn newmark_conserves_energy_over_1000_periods() {
 /// Error at the end time for steps h, h/2, h/4 against a fine reference: order ~2.
 fn measured_order(p: Parameters, shape: Shape) -> f64 {
     let w = 2.0 * PI * 30.0;
-    let sys = one_dof(w * w, 2.0 * 0.02 * w);
+    let sys = one_dof::system(w * w, 2.0 * 0.02 * w);
     let mesh_rad_s = 2.0 * PI * 47.0;
     let t_end = 0.25;
     let d = drive(w * w, shape, mesh_rad_s / (2.0 * PI) * 2.0 * PI, move |t| {
@@ -137,7 +110,7 @@ fn mathieu_first_zone() {
     let (w, eps) = (2.0 * PI * 20.0, 0.2);
     let growth = |ratio: f64| {
         let big_w = 2.0 * w * ratio;
-        let sys = one_dof(w * w, 0.0);
+        let sys = one_dof::system(w * w, 0.0);
         // One mesh cycle per input radian: input speed W gives k(t) = k (1 + eps cos W t).
         let d = drive(
             w * w,
@@ -180,7 +153,7 @@ fn mathieu_first_zone() {
 fn explicit_integrators_match_analytic_and_converge_through_jumps() {
     use geardyn::dynamics::explicit::{Method, Segmented};
     let (w, big_w, f0) = (2.0 * PI * 40.0, 2.0 * PI * 25.0, 3.0);
-    let sys = one_dof(w * w, 0.0);
+    let sys = one_dof::system(w * w, 0.0);
     let d = drive(w * w, Shape::Constant, 1.0, move |t| f0 * (big_w * t).sin());
     let scale = f0 / (w * w - big_w * big_w);
     let t_end = 0.2;
@@ -209,7 +182,7 @@ fn explicit_integrators_match_analytic_and_converge_through_jumps() {
         contact_ratio: 1.6,
         ramp_cycles: 0.0,
     };
-    let sys = one_dof(w * w, 2.0 * 0.02 * w);
+    let sys = one_dof::system(w * w, 2.0 * 0.02 * w);
     let d = drive(w * w, shape, 2.0 * PI * 47.0, move |t| (2.0 * PI * 11.0 * t).sin());
     let (fine, _) = run(&sys, &d, Parameters::newmark(), 1.0 / 30.0 / 8192.0, 0.0, 0.25);
     let error = |rtol: f64| {
@@ -239,7 +212,7 @@ fn transmission_error_excitation_matches_the_analytic_response() {
     use geardyn::dynamics::drive::TransmissionError;
     let (w, big_w, amplitude) = (2.0 * PI * 60.0, 2.0 * PI * 35.0, 1e-5);
     let k = w * w;
-    let sys = one_dof(k, 0.0);
+    let sys = one_dof::system(k, 0.0);
     let mut d = drive(k, Shape::Constant, big_w / (2.0 * PI), |_| 0.0);
     d.transmission_error = TransmissionError {
         harmonics: vec![vec![(amplitude, 0.0)]],

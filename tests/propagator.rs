@@ -6,7 +6,6 @@
 
 use std::f64::consts::PI;
 
-use faer::Mat;
 use geardyn::dynamics::drive::{MeshDrive, SpeedProfile};
 use geardyn::dynamics::generalized_alpha::{Parameters, State, Stepper};
 use geardyn::dynamics::kinematics::Kinematics;
@@ -18,35 +17,8 @@ use geardyn::dynamics::system::{Damping, ModalSystem};
 use geardyn::pipeline::{self, Study};
 use geardyn::scenario;
 
-/// One unit mass on one mesh spring of mean stiffness k: w^2 = k, b = 1.
-fn one_dof(k: f64, c: f64) -> ModalSystem {
-    ModalSystem::from_parts(
-        vec![k],
-        vec![c],
-        Mat::from_fn(1, 1, |_, _| 1.0),
-        vec![k],
-        vec![0.0],
-        Mat::from_fn(1, 1, |_, _| 1.0),
-        vec![0],
-    )
-}
-
-/// One mesh, one cycle per input radian (so `rad_s` is the mesh frequency in Hz),
-/// constant force `f`.
-fn drive(k: f64, shape: Shape, rad_s: f64, f: f64) -> MeshDrive {
-    MeshDrive {
-        laws: vec![MeshStiffness {
-            mean_n_per_m: k,
-            shape,
-            phase_cycles: 0.0,
-        }],
-        cycles_per_input_rad: vec![1.0],
-        speed: SpeedProfile::Constant { rad_s },
-        force: Box::new(move |_, out| out[0] = f),
-        force_is_constant: true,
-        transmission_error: Default::default(),
-    }
-}
+mod common;
+use common::one_dof;
 
 /// y'' + c y' + k y = f over time t from (y, v), in closed form (underdamped).
 fn oscillator(k: f64, c: f64, f: f64, y: f64, v: f64, t: f64) -> (f64, f64) {
@@ -82,8 +54,8 @@ fn exact_samples(sys: &ModalSystem, d: &MeshDrive, f: f64, y0: f64, dt: f64, t_e
 fn constant_stiffness_is_exact() {
     let (w, zeta, f) = (2.0 * PI * 50.0, 0.05, 3.0);
     let (k, c) = (w * w, 2.0 * zeta * w);
-    let sys = one_dof(k, c);
-    let d = drive(k, Shape::Constant, 1.0, f);
+    let sys = one_dof::system(k, c);
+    let d = one_dof::constant_force_drive(k, Shape::Constant, 1.0, f);
     // From rest: a step response, sampled coarsely (h = 1/8 period) and finely.
     for dt in [1.0 / (50.0 * 8.0), 1.0 / 10_000.0] {
         for (t, y, v) in exact_samples(&sys, &d, f, 0.0, dt, 0.2) {
@@ -101,13 +73,13 @@ fn switching_stiffness_matches_the_interval_by_interval_solution() {
     let (w, zeta, f) = (2.0 * PI * 30.0, 0.02, 1.0);
     let k = w * w;
     let c = 2.0 * zeta * w;
-    let sys = one_dof(k, c);
+    let sys = one_dof::system(k, c);
     let mesh_hz = 47.0;
     let shape = Shape::Rectangular {
         contact_ratio: 1.6,
         ramp_cycles: 0.0,
     };
-    let d = drive(k, shape.clone(), mesh_hz, f);
+    let d = one_dof::constant_force_drive(k, shape.clone(), mesh_hz, f);
     let law = MeshStiffness {
         mean_n_per_m: k,
         shape,
@@ -145,12 +117,12 @@ fn switching_stiffness_matches_the_interval_by_interval_solution() {
 fn switching_stiffness_matches_fine_newmark() {
     let (w, zeta, f) = (2.0 * PI * 30.0, 0.02, 1.0);
     let k = w * w;
-    let sys = one_dof(k, 2.0 * zeta * w);
+    let sys = one_dof::system(k, 2.0 * zeta * w);
     let shape = Shape::Rectangular {
         contact_ratio: 1.6,
         ramp_cycles: 0.0,
     };
-    let d = drive(k, shape, 47.0, f);
+    let d = one_dof::constant_force_drive(k, shape, 47.0, f);
     let t_end = 0.25;
     let mut stepper = Stepper::new(&sys, Parameters::newmark(), 1.0 / 30.0 / 8192.0);
     let mut s = stepper.initial(&d, 0.0, vec![0.0], vec![0.0]);

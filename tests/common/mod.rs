@@ -10,6 +10,8 @@ use geardyn::model::{Model, assemble};
 use geardyn::pipeline::{self, Study};
 use geardyn::scenario;
 
+pub mod one_dof;
+
 pub fn study_file(path: &str) -> Study {
     let loaded = scenario::load_file(Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
     pipeline::study(loaded, &modal::Options::default()).unwrap_or_else(|e| panic!("{e}"))
