@@ -8,25 +8,18 @@ use std::time::Instant;
 use geardyn::dynamics::kinematics::Kinematics;
 use geardyn::dynamics::run::{self, RunSettings};
 use geardyn::output::logger::{LogOptions, McapLogger, Provenance};
-use geardyn::pipeline::{self, Study};
-use geardyn::scenario;
+use geardyn::pipeline::Study;
 
 const DURATION_S: f64 = 0.5;
 
 /// A longer run: with [`DURATION_S`], the cost per simulated second, fixed costs aside.
 const LONG_S: f64 = 4.0;
 
-fn main() {
-    divan::main();
-    if !std::env::args().any(|a| a == "--test") {
-        summary();
-    }
-}
+mod common;
+use common::reference;
 
-fn reference() -> (Study, Kinematics) {
-    let study = pipeline::study(scenario::load_reference().unwrap(), &Default::default()).unwrap();
-    let k = Kinematics::new(&study.model, &study.modal).unwrap();
-    (study, k)
+fn main() {
+    common::main_with_summary(summary);
 }
 
 /// The settings `geardyn simulate --rpm 1000 --duration 0.5` uses.

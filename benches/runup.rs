@@ -13,7 +13,8 @@ use geardyn::scenario;
 
 fn main() {
     divan::main();
-    if !std::env::args().any(|a| a == "--test") {
+    // `cargo bench` passes `--bench`; `cargo test --benches` does not (divan's test mode).
+    if std::env::args().any(|a| a == "--bench") {
         let best = (0..3).map(|_| end_to_end()).fold(f64::INFINITY, f64::min);
         println!(
             "\nDefault run-up of the reference end to end (modes, simulation, MCAP log, report): {best:.2} s wall (best of 3; target < 10 s)"

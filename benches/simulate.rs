@@ -22,17 +22,11 @@ const DURATION_S: f64 = 0.3;
 /// The CLI's default integrator.
 const DEFAULT: Integrator = Integrator::Exact;
 
-fn main() {
-    divan::main();
-    if !std::env::args().any(|a| a == "--test") {
-        summary();
-    }
-}
+mod common;
+use common::reference;
 
-fn reference() -> (Study, Kinematics) {
-    let study = pipeline::study(scenario::load_reference().unwrap(), &Default::default()).unwrap();
-    let k = Kinematics::new(&study.model, &study.modal).unwrap();
-    (study, k)
+fn main() {
+    common::main_with_summary(summary);
 }
 
 fn settings(integrator: Integrator, step_s: Option<f64>) -> RunSettings {

@@ -1,0 +1,24 @@
+//! What the time-domain benchmarks share: the reference study, and divan's table followed
+//! by the printed summary of figures.
+#![allow(dead_code)]
+
+use geardyn::dynamics::kinematics::Kinematics;
+use geardyn::pipeline::{self, Study};
+use geardyn::scenario;
+
+/// Runs divan's benchmarks, then `summary` (the figures the README states) when run as a
+/// benchmark: `cargo bench` passes `--bench`; `cargo test --benches` does not, and divan
+/// then runs each benchmark once, as a test.
+pub fn main_with_summary(summary: fn()) {
+    divan::main();
+    if std::env::args().any(|a| a == "--bench") {
+        summary();
+    }
+}
+
+/// The embedded reference gearbox, studied, and its kinematics.
+pub fn reference() -> (Study, Kinematics) {
+    let study = pipeline::study(scenario::load_reference().unwrap(), &Default::default()).unwrap();
+    let k = Kinematics::new(&study.model, &study.modal).unwrap();
+    (study, k)
+}
