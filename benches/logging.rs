@@ -92,6 +92,22 @@ fn summary() {
             },
         ),
         (
+            "2 kHz, states 100 Hz, 3D 50 Hz",
+            LogOptions {
+                state_rate_hz: 100.0,
+                scene_rate_hz: 50.0,
+                ..LogOptions::default()
+            },
+        ),
+        (
+            "2 kHz, no states, 3D 50 Hz",
+            LogOptions {
+                state_rate_hz: 1e-9,
+                scene_rate_hz: 50.0,
+                ..LogOptions::default()
+            },
+        ),
+        (
             "1 kHz, states 250 Hz, 3D 50 Hz",
             LogOptions {
                 rate_hz: 1000.0,
