@@ -506,6 +506,19 @@ impl From<StudyError> for CliError {
     }
 }
 
+/// Loads the scenario (the embedded reference without a path) and prints its warnings,
+/// once per process: `geardyn` alone runs `modes` and `runup` on the same file.
+fn load_scenario(path: Option<&std::path::Path>) -> Result<geardyn::scenario::Loaded, CliError> {
+    static WARNED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    let loaded = pipeline::load(path).map_err(|e| CliError::Scenario(e.to_string()))?;
+    if !WARNED.swap(true, std::sync::atomic::Ordering::Relaxed) {
+        for w in &loaded.warnings {
+            eprintln!("{}", format_warning(&loaded.source.file, w));
+        }
+    }
+    Ok(loaded)
+}
+
 fn run_modes(args: ModesArgs) -> Result<(), CliError> {
     if let Some(f) = args.cutoff_hz.filter(|f| !(f.is_finite() && *f > 0.0)) {
         return Err(CliError::Other(format!(
@@ -518,10 +531,7 @@ fn run_modes(args: ModesArgs) -> Result<(), CliError> {
             args.stage_share
         )));
     }
-    let loaded = pipeline::load(args.scenario.as_deref()).map_err(|e| CliError::Scenario(e.to_string()))?;
-    for w in &loaded.warnings {
-        eprintln!("{}", format_warning(&loaded.source.file, w));
-    }
+    let loaded = load_scenario(args.scenario.as_deref())?;
     let options = modal::Options {
         multiplicity_tolerance: args.multiplicity_tolerance,
         stage_share: args.stage_share,
@@ -606,10 +616,7 @@ fn run_simulate(args: SimulateArgs) -> Result<(), CliError> {
         run,
         system::Damping,
     };
-    let loaded = pipeline::load(args.scenario.as_deref()).map_err(|e| CliError::Scenario(e.to_string()))?;
-    for w in &loaded.warnings {
-        eprintln!("{}", format_warning(&loaded.source.file, w));
-    }
+    let loaded = load_scenario(args.scenario.as_deref())?;
     let study = pipeline::study(loaded, &modal::Options::default())?;
     let (model, modal) = (&study.model, &study.modal);
     let kinematics = Kinematics::new(model, modal).map_err(|e| CliError::Other(e.to_string()))?;
@@ -748,10 +755,7 @@ fn run_runup(args: RunupArgs) -> Result<(), CliError> {
             "--cutoff-hz: expected a frequency > 0 Hz, found {f}"
         )));
     }
-    let loaded = pipeline::load(args.scenario.as_deref()).map_err(|e| CliError::Scenario(e.to_string()))?;
-    for w in &loaded.warnings {
-        eprintln!("{}", format_warning(&loaded.source.file, w));
-    }
+    let loaded = load_scenario(args.scenario.as_deref())?;
     let study = pipeline::study(loaded, &modal::Options::default())?;
     let defaults = RunupOptions::default();
     // Flags, then the scenario's [runup] section, then the defaults.

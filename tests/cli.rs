@@ -44,6 +44,9 @@ fn no_command_runs_the_main_job_on_the_reference() {
         text.contains("critical speeds in range") && text.contains("matched to a mode"),
         "{text}"
     );
+    // The scenario's warnings once, though both commands load it.
+    let warnings = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(warnings.matches("ring_teeth").count(), 2, "{warnings}");
     let report = dir.join("logs/runup-reference");
     for file in ["report.md", "report.json", "campbell.png", "runup.mcap"] {
         let size = std::fs::metadata(report.join(file)).map_or(0, |m| m.len());
