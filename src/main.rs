@@ -20,16 +20,18 @@ use geardyn::scenario::error::format_warning;
 stages, described in a TOML scenario file (SI units, the unit in every key).\n\n\
 Without a command, runs `run` on the embedded reference scenario (the bucket wheel excavator gearbox, 81 DOF): \
 its modes, then a run-up through its critical speeds with an MCAP log and a report in logs/runup-reference/.\n\n\
-Examples:\n  geardyn modes                                  # reference gearbox, classified modes\n  \
-geardyn modes scenarios/lin_parker_1999_n4.toml\n  geardyn modes --json logs/modes.json --plots logs/plots --plot-modes 2-13\n  \
+Examples:\n  \
+geardyn modes                                      # the reference gearbox, classified modes\n  \
+geardyn modes scenarios/lin_parker_1999_n4.toml\n  \
+geardyn modes --json logs/modes.json --plots logs/plots --plot-modes 2-13\n  \
 geardyn modes --sensitivity --top 3\n  \
-geardyn simulate --rpm 1000 --duration 0.3             # time response, per-mesh forces and TE\n  \
-geardyn simulate --rpm 600 --to-rpm 1500 --duration 2  # a linear run-up\n  \
-geardyn runup --from-rpm 300 --to-rpm 1500 --duration 2   # Campbell, order tracks, resonances -> logs/runup-reference\n  \
-geardyn simulate --duration 0.5 --out logs/run.mcap   # MCAP log: open in Foxglove with docs/foxglove-layout.json\n  \
+geardyn simulate --rpm 1000 --duration 0.3         # per-mesh forces and TE\n  \
+geardyn simulate --rpm 600 --to-rpm 1500 --duration 2   # a linear run-up\n  \
+geardyn runup --from-rpm 300 --to-rpm 1500         # Campbell, order tracks, resonances\n  \
+geardyn simulate --duration 0.5 --out logs/run.mcap  # Foxglove: docs/foxglove-layout.json\n  \
 geardyn inspect logs/run.mcap\n  \
 geardyn export logs/run.mcap --topic /meshes.bevel.pinion_wheel --csv logs/bevel.csv\n  \
-geardyn spectrum logs/run.mcap --topic /meshes.bevel.pinion_wheel   # peaks labelled: mesh harmonics, modes"
+geardyn spectrum logs/run.mcap --topic /meshes.bevel.pinion_wheel   # peaks, labelled"
 )]
 struct Cli {
     #[command(subcommand)]
