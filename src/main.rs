@@ -672,6 +672,19 @@ fn run_simulate(args: SimulateArgs) -> Result<(), CliError> {
         start: run::Start::StaticEquilibrium,
         ste_amplitude_m: args.ste_um * 1e-6,
     };
+    let top_mesh_hz = run::top_mesh_frequency_hz(&kinematics, &settings.speed, settings.duration_s);
+    let mut rates = vec![(
+        settings.sample_rate_hz,
+        "the recorded mesh forces and TE (--sample-rate)",
+    )];
+    if args.out.is_some() {
+        rates.push((args.log.log_rate, "the log's /meshes and /energy (--log-rate)"));
+    }
+    for (rate_hz, what) in rates {
+        if let Some(w) = run::aliasing_warning(top_mesh_hz, rate_hz, what) {
+            eprintln!("warning: {w}");
+        }
+    }
     outln!("{}: {} DOF, {} meshes", model.name, model.n_dofs(), model.meshes.len());
     out!("{}", report::render_kinematics(model, &kinematics, args.rpm));
     let mut progress = geardyn::output::progress::ProgressObserver::new(args.duration);
@@ -862,6 +875,21 @@ fn run_runup(args: RunupArgs) -> Result<(), CliError> {
     } else {
         open_log(Some(&log_path), &study, &kinematics, &args.log)?
     };
+    if log.is_some() {
+        use geardyn::dynamics::{drive::SpeedProfile, run};
+        let top_rad_s = match &options.speed_table {
+            Some(table) => table.speed_range().1,
+            None => options.from_rpm.max(options.to_rpm) * std::f64::consts::PI / 30.0,
+        };
+        let top_mesh_hz = run::top_mesh_frequency_hz(&kinematics, &SpeedProfile::Constant { rad_s: top_rad_s }, 0.0);
+        if let Some(w) = run::aliasing_warning(
+            top_mesh_hz,
+            args.log.log_rate,
+            "the log's /meshes and /energy (--log-rate)",
+        ) {
+            eprintln!("warning: {w}");
+        }
+    }
     let mut progress = geardyn::output::progress::ProgressObserver::new(options.duration_s);
     let mut stop = geardyn::dynamics::record::StopFlag(stop_flag());
     let result = {

@@ -222,3 +222,24 @@ fn a_closed_stdout_does_not_panic() {
     assert!(out.status.success(), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn rates_below_twice_the_mesh_frequency_are_warned_of() {
+    let warnings = |args: &[&str]| String::from_utf8(geardyn(args).stderr).unwrap();
+    // 1000 rpm: the bevel mesh at 450 Hz, below half of the 10 kHz record and 2 kHz log.
+    let quiet = warnings(&["simulate", "--duration", "0.01", "--out", "/dev/null"]);
+    assert!(!quiet.contains("alias"), "{quiet}");
+    // 3000 rpm: 1350 Hz, above half of the log's 2 kHz, below half of the record's 10 kHz.
+    let log = warnings(&["simulate", "--rpm", "3000", "--duration", "0.01", "--out", "/dev/null"]);
+    assert!(
+        log.contains("the highest mesh frequency, 1350 Hz, is at or above half of 2000 Hz: the log's /meshes"),
+        "{log}"
+    );
+    assert!(!log.contains("--sample-rate"), "{log}");
+    // A ramp to 20000 rpm: 9000 Hz at its top, above half of the record's rate.
+    let record = warnings(&["simulate", "--rpm", "1000", "--to-rpm", "20000", "--duration", "0.001"]);
+    assert!(
+        record.contains("9000 Hz, is at or above half of 10000 Hz: the recorded"),
+        "{record}"
+    );
+}

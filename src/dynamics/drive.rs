@@ -132,6 +132,16 @@ impl SpeedTable {
 }
 
 impl SpeedProfile {
+    /// The highest input speed (rad/s) over [0, `duration_s`]: the profile is piecewise
+    /// linear, so its maximum is at the start, the end or a breakpoint.
+    pub fn top_speed(&self, duration_s: f64) -> f64 {
+        let mut times = vec![0.0, duration_s.max(0.0)];
+        if let SpeedProfile::Table(table) = self {
+            times.extend(table.t_s.iter().copied().filter(|&t| t < duration_s));
+        }
+        times.into_iter().map(|t| self.speed(t)).fold(0.0, f64::max)
+    }
+
     pub fn speed(&self, t: f64) -> f64 {
         match *self {
             SpeedProfile::Table(ref table) => table.speed(t),
@@ -314,5 +324,33 @@ impl Drive for MeshDrive {
                 out.iter_mut().zip(column).for_each(|(o, b)| *o += b * f);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn top_speed_over_a_run() {
+        let ramp = SpeedProfile::Ramp {
+            from_rad_s: 100.0,
+            to_rad_s: 50.0,
+            duration_s: 2.0,
+        };
+        assert_eq!(ramp.top_speed(1.0), 100.0);
+        let up = SpeedProfile::Ramp {
+            from_rad_s: 50.0,
+            to_rad_s: 150.0,
+            duration_s: 2.0,
+        };
+        assert_eq!(up.top_speed(1.0), 100.0);
+        assert_eq!(up.top_speed(5.0), 150.0);
+        // A peak between the ends, inside the run or after it.
+        let table = SpeedProfile::Table(std::sync::Arc::new(
+            SpeedTable::new(&[(0.0, 10.0), (1.0, 90.0), (2.0, 20.0)]).unwrap(),
+        ));
+        assert_eq!(table.top_speed(2.0), 90.0);
+        assert_eq!(table.top_speed(0.5), 50.0);
     }
 }

@@ -435,6 +435,30 @@ pub fn run(
     Ok(summary)
 }
 
+/// The highest nominal mesh frequency of a run (Hz): the fastest mesh at the top input
+/// speed of the profile over the run.
+pub fn top_mesh_frequency_hz(kinematics: &Kinematics, speed: &SpeedProfile, duration_s: f64) -> f64 {
+    let top_rad_s = speed.top_speed(duration_s);
+    kinematics
+        .mesh_hz_per_input_rad_s
+        .iter()
+        .fold(0.0, |m, &r| m.max(r.abs() * top_rad_s))
+}
+
+/// A warning when signals sampled at `rate_hz` cannot resolve the mesh frequency
+/// `mesh_hz`: sampling at f_s represents only frequencies below f_s / 2 (Shannon's
+/// sampling theorem); above it the mesh vibration folds to a false, lower frequency.
+/// `what` names the signals and the option that sets their rate.
+pub fn aliasing_warning(mesh_hz: f64, rate_hz: f64, what: &str) -> Option<String> {
+    (mesh_hz >= 0.5 * rate_hz).then(|| {
+        format!(
+            "the highest mesh frequency, {mesh_hz:.0} Hz, is at or above half of {rate_hz} Hz: {what} alias it \
+             (more than {:.0} Hz resolves it)",
+            2.0 * mesh_hz
+        )
+    })
+}
+
 fn check(s: &RunSettings) -> Result<(), RunError> {
     let positive = |v: f64, what: &str| {
         if v.is_finite() && v > 0.0 {
