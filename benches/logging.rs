@@ -27,16 +27,35 @@ fn settings(duration_s: f64) -> RunSettings {
     RunSettings::steady(1000.0 * std::f64::consts::PI / 30.0, duration_s)
 }
 
-/// Wall time (s) and log size (bytes) of one run, logged with `options` or not at all.
-fn one_run(s: &Study, k: &Kinematics, options: Option<LogOptions>) -> (f64, u64) {
+/// What one run cost.
+#[derive(Debug, Clone, Copy)]
+struct Cost {
+    /// Wall time (s).
+    wall_s: f64,
+    /// CPU time of the whole process over the run, every thread (s).
+    cpu_s: f64,
+    /// Size of the log (bytes; 0 without one).
+    bytes: u64,
+}
+
+/// CPU time consumed so far by every thread of this process, those that have ended too (s).
+fn process_cpu_s() -> f64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes the timespec it is given, nothing else.
+    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+}
+
+/// One run of [`DURATION_S`], logged with `options` or not at all.
+fn one_run(s: &Study, k: &Kinematics, options: Option<LogOptions>) -> Cost {
     run_for(s, k, options, DURATION_S)
 }
 
-fn run_for(s: &Study, k: &Kinematics, options: Option<LogOptions>, duration_s: f64) -> (f64, u64) {
+fn run_for(s: &Study, k: &Kinematics, options: Option<LogOptions>, duration_s: f64) -> Cost {
     let settings = settings(duration_s);
     let path = std::env::temp_dir().join("geardyn-bench-logging.mcap");
-    let started = Instant::now();
-    let size = match options {
+    let (started, cpu) = (Instant::now(), process_cpu_s());
+    let bytes = match options {
         None => {
             run::run(&s.loaded.scenario, &s.model, &s.modal, k, &settings, &mut ()).unwrap();
             0
@@ -45,11 +64,16 @@ fn run_for(s: &Study, k: &Kinematics, options: Option<LogOptions>, duration_s: f
             let provenance = Provenance::of(&s.loaded, &s.model, &s.modal, "bench".into());
             let mut log = McapLogger::create(&path, &s.model, k, &s.loaded.scenario, provenance, options).unwrap();
             run::run(&s.loaded.scenario, &s.model, &s.modal, k, &settings, &mut log).unwrap();
+            // Joins the log's threads: their CPU time is in.
             log.close(&geardyn::output::logger::Ending::Finished).unwrap();
             std::fs::metadata(&path).unwrap().len()
         }
     };
-    (started.elapsed().as_secs_f64(), size)
+    Cost {
+        wall_s: started.elapsed().as_secs_f64(),
+        cpu_s: process_cpu_s() - cpu,
+        bytes,
+    }
 }
 
 #[divan::bench(sample_count = 3)]
@@ -60,20 +84,26 @@ fn logged_default_rates(bencher: divan::Bencher) {
 
 fn summary() {
     let (s, k) = reference();
-    // Best of 7 wall times (s) and the log size (bytes) of a run of `duration_s`: the
-    // machine's noise (other builds, I/O) only ever adds time.
+    // Least wall and CPU time of 7 runs (the machine's noise only ever adds time), and the
+    // log size (bytes) of a run of `duration_s`.
     let best = |options: Option<LogOptions>, duration_s: f64| {
         (0..7)
             .map(|_| run_for(&s, &k, options, duration_s))
-            .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
+            .reduce(|a, b| Cost {
+                wall_s: a.wall_s.min(b.wall_s),
+                cpu_s: a.cpu_s.min(b.cpu_s),
+                bytes: b.bytes,
+            })
+            .unwrap()
     };
     let (short, long) = (DURATION_S, LONG_S);
     println!("\nMCAP logging on the reference at 1000 rpm, default exact integrator (best of 7):");
-    let fixed = best(Some(LogOptions::default()), 1e-3).0 - best(None, 1e-3).0;
+    let fixed = best(Some(LogOptions::default()), 1e-3).wall_s - best(None, 1e-3).wall_s;
     println!(
         "  fixed cost of a log (file, provenance, modes.json attachment, finish): {:.1} ms",
         fixed * 1e3
     );
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
     for (label, options) in [
         ("default (2 kHz, states 500 Hz, 3D 100 Hz)", LogOptions::default()),
         (
@@ -117,33 +147,47 @@ fn summary() {
             },
         ),
     ] {
-        let (plain_short, _) = best(None, short);
-        let (plain_long, _) = best(None, long);
-        let (logged_short, bytes_short) = best(Some(options), short);
-        let (logged_long, bytes_long) = best(Some(options), long);
+        let (plain_short, plain_long) = (best(None, short), best(None, long));
+        let (logged_short, logged_long) = (best(Some(options), short), best(Some(options), long));
         // Per simulated second, from the difference of the two run lengths: the fixed
         // costs (and the attachments' bytes) cancel.
-        let plain_rate = (plain_long - plain_short) / (long - short);
-        let logged_rate = (logged_long - logged_short) / (long - short);
+        let slope = |a: f64, b: f64| (b - a) / (long - short);
+        let plain_wall = slope(plain_short.wall_s, plain_long.wall_s);
+        let logged_wall = slope(logged_short.wall_s, logged_long.wall_s);
+        let plain_cpu = slope(plain_short.cpu_s, plain_long.cpu_s);
+        let logged_cpu = slope(logged_short.cpu_s, logged_long.cpu_s);
+        let overhead = |plain: f64, logged: f64| 100.0 * (logged - plain) / plain;
         println!("  {label}:");
         println!(
             "    {short} s run: {:.1} ms without log, {:.1} ms with: overhead {:.0} %",
-            plain_short * 1e3,
-            logged_short * 1e3,
-            100.0 * (logged_short - plain_short) / plain_short
+            plain_short.wall_s * 1e3,
+            logged_short.wall_s * 1e3,
+            overhead(plain_short.wall_s, logged_short.wall_s)
         );
         println!(
             "    {long} s run: {:.1} ms without log, {:.1} ms with: overhead {:.0} %",
-            plain_long * 1e3,
-            logged_long * 1e3,
-            100.0 * (logged_long - plain_long) / plain_long
+            plain_long.wall_s * 1e3,
+            logged_long.wall_s * 1e3,
+            overhead(plain_long.wall_s, logged_long.wall_s)
         );
         println!(
             "    per simulated second: {:.1} ms without log, {:.1} ms with: overhead {:.0} %; log {:.2} MB",
-            plain_rate * 1e3,
-            logged_rate * 1e3,
-            100.0 * (logged_rate - plain_rate) / plain_rate,
-            (bytes_long - bytes_short) as f64 / (long - short) / 1e6
+            plain_wall * 1e3,
+            logged_wall * 1e3,
+            overhead(plain_wall, logged_wall),
+            (logged_long.bytes - logged_short.bytes) as f64 / (long - short) / 1e6
+        );
+        // The time loop is one thread: on `cores` cores a logged run takes at least its
+        // CPU time spread over all of them, and at least the time loop's own time.
+        let floor = (logged_cpu / cores as f64).max(plain_cpu);
+        println!(
+            "    CPU per simulated second: {:.1} ms without log, {:.1} ms with (the log: {:.1} ms, {:.1}x the \
+             simulation); least possible overhead on {cores} cores: {:.0} %",
+            plain_cpu * 1e3,
+            logged_cpu * 1e3,
+            (logged_cpu - plain_cpu) * 1e3,
+            (logged_cpu - plain_cpu) / plain_cpu,
+            overhead(plain_cpu, floor)
         );
     }
 }
