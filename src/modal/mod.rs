@@ -12,6 +12,7 @@ pub mod partial;
 pub mod sensitivity;
 pub mod solve;
 pub mod symmetry;
+pub mod tridiagonal;
 
 use faer::{Mat, MatRef};
 
