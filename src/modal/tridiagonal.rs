@@ -24,7 +24,7 @@
 //! tau = v^T v / 2, i.e. 1 / LAPACK's tau), and the block factors of `householder` built by
 //! faer's `upgrade_householder_factor`, as `tridiag_in_place` does.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::tridiag::{tridiag_in_place, tridiag_in_place_scratch};
@@ -46,6 +46,12 @@ const SPLIT_MIN: usize = 128;
 /// block size bs of the factors, as for faer's. The strict upper triangle is not read and
 /// left as it is.
 pub fn tridiagonalize(a: MatMut<'_, f64>, householder: MatMut<'_, f64>) {
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    tridiagonalize_with(a, householder, threads);
+}
+
+/// [`tridiagonalize`] on one thread or two.
+fn tridiagonalize_with(a: MatMut<'_, f64>, householder: MatMut<'_, f64>, threads: usize) {
     let n = a.nrows();
     assert!(a.ncols() == n && householder.ncols() == n.saturating_sub(1));
     if n < BLOCKED_MIN || a.row_stride() != 1 {
@@ -55,7 +61,6 @@ pub fn tridiagonalize(a: MatMut<'_, f64>, householder: MatMut<'_, f64>) {
     let mut a = a;
     let mut householder = householder;
     let ctx = Context::new(a.as_mut(), PANEL);
-    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
     let taus = if threads >= 2 {
         let team = Team::default();
         std::thread::scope(|scope| {
@@ -197,12 +202,10 @@ impl Context {
             self.panel(k0, b, &mut taus, team);
             let t0 = k0 + b;
             let m = n - t0;
+            let job = Job::Update { t0 };
             match team {
                 Some(team) if m >= SPLIT_MIN => {
-                    let s = split(m);
-                    team.run(Job::Update { t0, from: s, to: m });
-                    self.update(t0, 0, s);
-                    team.wait();
+                    team.run(job, chunks(m, 1 << 17, 8), |q| self.chunk(job, q, false));
                 }
                 _ => self.update(t0, 0, m),
             }
@@ -218,7 +221,7 @@ impl Context {
         for i in 0..b {
             let c = k0 + i;
             // SAFETY: the worker reads only A's trailing block (c+1.., c+1..), V's column i
-            // and writes its own y, during `run .. wait`; everything here is outside that.
+            // and writes its own y, inside `Team::run`; everything here is outside that.
             unsafe {
                 // 1. Column c of the current matrix: A(c.., c) -= V W(c, :)^T + W V(c, :)^T.
                 let m1 = n - c;
@@ -255,16 +258,15 @@ impl Context {
                 // 3. w = A22 v, A22 the trailing matrix at the start of the panel.
                 let w = vw.at(c + 1, nb + i);
                 std::slice::from_raw_parts_mut(w, m).fill(0.0);
+                let job = Job::Product { c, i };
                 match team {
                     Some(team) if m >= SPLIT_MIN => {
-                        let s = split(m);
-                        team.run(Job::Product { c, i, from: s });
-                        symv_columns(a.at(c + 1, c + 1), a.ld, m, 0, s, v, w);
-                        team.wait();
-                        let ws = std::slice::from_raw_parts_mut(w.add(s), m - s);
-                        let ys = std::slice::from_raw_parts(self.y.ptr.add(s), m - s);
-                        for (w, y) in ws.iter_mut().zip(ys) {
-                            *w += y;
+                        if team.run(job, chunks(m, 1 << 15, 16), |q| self.chunk(job, q, false)) {
+                            let ws = std::slice::from_raw_parts_mut(w, m);
+                            let ys = std::slice::from_raw_parts(self.y.ptr, m);
+                            for (w, y) in ws.iter_mut().zip(ys) {
+                                *w += y;
+                            }
                         }
                     }
                     _ => symv_columns(a.at(c + 1, c + 1), a.ld, m, 0, m, v, w),
@@ -323,22 +325,39 @@ impl Context {
         }
     }
 
-    /// The worker's part of column c's product: columns from.. of the trailing block, into y.
-    fn product_part(&self, c: usize, i: usize, from: usize) {
-        let m = self.n - c - 1;
-        // SAFETY: `Team` protocol: A's trailing block and V's column are read-only now, and
-        // y is the worker's.
-        unsafe {
-            std::slice::from_raw_parts_mut(self.y.ptr.add(from), m - from).fill(0.0);
-            symv_columns(
-                self.a.at(c + 1, c + 1),
-                self.a.ld,
-                m,
-                from,
-                m,
-                self.vw.at(c + 1, i),
-                self.y.ptr,
-            );
+    /// The worker's preparation for a job it joined: its partial product starts at zero.
+    fn prepare(&self, job: Job) {
+        if let Job::Product { c, .. } = job {
+            // SAFETY: y is the worker's inside a job.
+            unsafe { std::slice::from_raw_parts_mut(self.y.ptr, self.n - c - 1).fill(0.0) };
+        }
+    }
+
+    /// Chunk q of a job (of `chunks(..)` chunks of equal area), by the main thread into W's
+    /// column or by the worker into its y.
+    fn chunk(&self, job: Job, q: usize, worker: bool) {
+        match job {
+            Job::Product { c, i } => {
+                let m = self.n - c - 1;
+                let count = chunks(m, 1 << 15, 16);
+                let (from, to) = (bound(m, q, count), bound(m, q + 1, count));
+                // SAFETY: `Team` protocol: A's trailing block and V's column are read-only
+                // now; each thread writes its own partial product, and only rows from.. of it.
+                unsafe {
+                    let y = if worker {
+                        self.y.ptr
+                    } else {
+                        self.vw.at(c + 1, self.nb + i)
+                    };
+                    symv_columns(self.a.at(c + 1, c + 1), self.a.ld, m, from, to, self.vw.at(c + 1, i), y);
+                }
+            }
+            Job::Update { t0 } => {
+                let m = self.n - t0;
+                let count = chunks(m, 1 << 17, 8);
+                self.update(t0, bound(m, q, count), bound(m, q + 1, count));
+            }
+            Job::Stop => {}
         }
     }
 
@@ -382,74 +401,140 @@ impl Context {
     }
 }
 
-/// Where to split the m columns of a lower triangle so that the two parts have equal
-/// areas: columns s.. hold (m - s)^2 / 2 = m^2 / 4.
-fn split(m: usize) -> usize {
-    m - (m as f64 * std::f64::consts::FRAC_1_SQRT_2).round() as usize
+/// Number of chunks for a lower triangle of order m: about `area` entries each, at most
+/// `max`, at least 2.
+fn chunks(m: usize, area: usize, max: usize) -> usize {
+    (m * m / 2 / area).clamp(2, max)
 }
 
-/// Work handed to the worker.
-#[derive(Clone, Copy)]
+/// First column of chunk q of `count` over a lower triangle of order m, the chunks having
+/// equal areas: columns 0..b hold m^2 / 2 - (m - b)^2 / 2 = (q / count) m^2 / 2.
+fn bound(m: usize, q: usize, count: usize) -> usize {
+    if q >= count {
+        return m;
+    }
+    (m as f64 * (1.0 - (1.0 - q as f64 / count as f64).sqrt())).round() as usize
+}
+
+/// Work shared with the worker.
+#[derive(Clone, Copy, Debug, PartialEq)]
 enum Job {
-    /// Columns from.. of the product of column c (V's column i).
+    /// The product of column c (V's column i) with the trailing block.
     Product {
         c: usize,
         i: usize,
-        from: usize,
     },
-    /// Columns from..to of the rank-2k update of the trailing block at t0.
+    /// The rank-2k update of the trailing block at t0.
     Update {
         t0: usize,
-        from: usize,
-        to: usize,
     },
     Stop,
 }
 
-/// One worker thread and the main thread: the main thread posts a job, does its own part,
-/// and waits for the worker's. Both sides spin briefly, then yield (a job lasts from a few
-/// microseconds to a few milliseconds, too short for a futex round trip per column).
+const JOINED: usize = 1;
+const CLOSED: usize = 2;
+
+/// The main thread and one worker share each job's chunks: the main thread posts a job and
+/// takes chunks from the front, the worker, if it joins, from the back. When the main thread
+/// runs out of chunks it closes the job; if the worker had not joined by then (its core busy
+/// with another process), the main thread has done all of it and does not wait. So a
+/// loaded machine costs at most a chunk's delay per job, not a stall per column; on an idle
+/// one the two threads meet in the middle and each keeps about the same columns from one
+/// product to the next (in its own L2 cache). Waits spin briefly, then yield: a job lasts
+/// from tens of microseconds to a few milliseconds, too short for a futex round trip per
+/// column.
 #[derive(Default)]
 struct Team {
-    posted: AtomicUsize,
+    /// epoch << 2 | JOINED | CLOSED of the current job.
+    gate: AtomicUsize,
+    /// Epoch of the last job the worker finished.
     done: AtomicUsize,
-    kind: AtomicUsize,
-    args: [AtomicUsize; 3],
+    /// Chunks left: lo | hi << 32.
+    left: AtomicU64,
+    job: [AtomicUsize; 3],
 }
 
 impl Team {
-    fn run(&self, job: Job) {
-        let (kind, args) = match job {
-            Job::Product { c, i, from } => (0, [c, i, from]),
-            Job::Update { t0, from, to } => (1, [t0, from, to]),
-            Job::Stop => (2, [0; 3]),
+    /// Posts `job` in `count` chunks and runs `main` on chunks until none is left; true if
+    /// the worker took part (then its results are complete on return).
+    fn run(&self, job: Job, count: usize, main: impl Fn(usize)) -> bool {
+        let epoch = (self.gate.load(Ordering::Relaxed) >> 2) + 1;
+        let (kind, x, y) = match job {
+            Job::Product { c, i } => (0, c, i),
+            Job::Update { t0 } => (1, t0, 0),
+            Job::Stop => (2, 0, 0),
         };
-        self.kind.store(kind, Ordering::Relaxed);
-        for (slot, v) in self.args.iter().zip(args) {
-            slot.store(v, Ordering::Relaxed);
+        for (slot, value) in self.job.iter().zip([kind, x, y]) {
+            slot.store(value, Ordering::Relaxed);
         }
-        self.posted.fetch_add(1, Ordering::Release);
+        self.left.store((count as u64) << 32, Ordering::Relaxed);
+        self.gate.store(epoch << 2, Ordering::Release);
+        if job == Job::Stop {
+            return true;
+        }
+        while let Some(q) = self.take(true) {
+            main(q);
+        }
+        let open = epoch << 2;
+        match self
+            .gate
+            .compare_exchange(open, open | CLOSED, Ordering::AcqRel, Ordering::Acquire)
+        {
+            Ok(_) => false,
+            Err(_) => {
+                spin_until(|| self.done.load(Ordering::Acquire) == epoch);
+                true
+            }
+        }
     }
 
-    fn wait(&self) {
-        let target = self.posted.load(Ordering::Relaxed);
-        spin_until(|| self.done.load(Ordering::Acquire) == target);
+    /// The next chunk from the front (main thread) or the back (worker).
+    fn take(&self, front: bool) -> Option<usize> {
+        let mut left = self.left.load(Ordering::Relaxed);
+        loop {
+            let (lo, hi) = (left & 0xffff_ffff, left >> 32);
+            if lo >= hi {
+                return None;
+            }
+            let (next, q) = if front {
+                (left + 1, lo)
+            } else {
+                (lo | (hi - 1) << 32, hi - 1)
+            };
+            match self
+                .left
+                .compare_exchange_weak(left, next, Ordering::Relaxed, Ordering::Relaxed)
+            {
+                Ok(_) => return Some(q as usize),
+                Err(now) => left = now,
+            }
+        }
     }
 
     /// The worker's loop.
     fn serve(&self, ctx: &Context) {
         let mut seen = 0;
         loop {
-            spin_until(|| self.posted.load(Ordering::Acquire) != seen);
-            seen = self.posted.load(Ordering::Acquire);
-            let [x, y, z] = [0, 1, 2].map(|k| self.args[k].load(Ordering::Relaxed));
-            match self.kind.load(Ordering::Relaxed) {
-                0 => ctx.product_part(x, y, z),
-                1 => ctx.update(x, y, z),
-                _ => {
-                    self.done.store(seen, Ordering::Release);
-                    return;
-                }
+            spin_until(|| self.gate.load(Ordering::Acquire) >> 2 != seen);
+            let gate = self.gate.load(Ordering::Acquire);
+            seen = gate >> 2;
+            if gate & (JOINED | CLOSED) != 0
+                || self
+                    .gate
+                    .compare_exchange(gate, gate | JOINED, Ordering::AcqRel, Ordering::Relaxed)
+                    .is_err()
+            {
+                continue;
+            }
+            let [kind, x, y] = [0, 1, 2].map(|k| self.job[k].load(Ordering::Relaxed));
+            let job = match kind {
+                0 => Job::Product { c: x, i: y },
+                1 => Job::Update { t0: x },
+                _ => return,
+            };
+            ctx.prepare(job);
+            while let Some(q) = self.take(false) {
+                ctx.chunk(job, q, true);
             }
             self.done.store(seen, Ordering::Release);
         }
@@ -462,14 +547,20 @@ struct StopOnDrop<'a>(&'a Team);
 
 impl Drop for StopOnDrop<'_> {
     fn drop(&mut self) {
-        self.0.run(Job::Stop);
+        self.0.run(Job::Stop, 0, |_| {});
     }
 }
+
+/// Spins before each yield: `pause` takes about 140 cycles on recent Intel cores, so this is
+/// some 10 microseconds, a few columns' worth of the main thread's serial work. Longer
+/// spins cost much when the machine is shared: a spinning thread may hold the core its
+/// partner needs.
+const SPINS: u32 = 256;
 
 fn spin_until(ready: impl Fn() -> bool) {
     let mut spins = 0u32;
     while !ready() {
-        if spins < 1 << 14 {
+        if spins < SPINS {
             std::hint::spin_loop();
             spins += 1;
         } else {
@@ -511,35 +602,71 @@ unsafe fn symv_columns(a: *const f64, ld: usize, m: usize, j0: usize, j1: usize,
 #[target_feature(enable = "avx2,fma")]
 unsafe fn symv_columns_avx2(a: *const f64, ld: usize, m: usize, j0: usize, j1: usize, v: *const f64, y: *mut f64) {
     use std::arch::x86_64::*;
-    for j in j0..j1 {
+    // Four columns at a time: four streams of A per pass over y and v (the product is
+    // bound by the transfer of A; more independent streams keep more of it in flight).
+    let mut j = j0;
+    while j + 4 <= j1 {
         // SAFETY: the caller's (all indices below m).
+        unsafe {
+            let cols = [0, 1, 2, 3].map(|p| a.add((j + p) * ld));
+            let vj = [0, 1, 2, 3].map(|p| *v.add(j + p));
+            let mut acc = [0.0; 4];
+            // The 4 x 4 diagonal block.
+            for p in 0..4 {
+                acc[p] += *cols[p].add(j + p) * vj[p];
+                for r in p + 1..4 {
+                    let x = *cols[p].add(j + r);
+                    acc[p] += x * vj[r];
+                    *y.add(j + r) += x * vj[p];
+                }
+            }
+            let vv = vj.map(|x| _mm256_set1_pd(x));
+            let mut s = [_mm256_setzero_pd(); 4];
+            let mut i = j + 4;
+            while i + 4 <= m {
+                let x = _mm256_loadu_pd(v.add(i));
+                let mut yi = _mm256_loadu_pd(y.add(i));
+                for p in 0..4 {
+                    let ap = _mm256_loadu_pd(cols[p].add(i));
+                    s[p] = _mm256_fmadd_pd(ap, x, s[p]);
+                    yi = _mm256_fmadd_pd(ap, vv[p], yi);
+                }
+                _mm256_storeu_pd(y.add(i), yi);
+                i += 4;
+            }
+            while i < m {
+                let x = *v.add(i);
+                let mut yi = *y.add(i);
+                for p in 0..4 {
+                    let ap = *cols[p].add(i);
+                    acc[p] += ap * x;
+                    yi += ap * vj[p];
+                }
+                *y.add(i) = yi;
+                i += 1;
+            }
+            for p in 0..4 {
+                let mut lanes = [0.0; 4];
+                _mm256_storeu_pd(lanes.as_mut_ptr(), s[p]);
+                *y.add(j + p) += acc[p] + (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+            }
+        }
+        j += 4;
+    }
+    while j < j1 {
+        // SAFETY: the caller's.
         unsafe {
             let col = a.add(j * ld);
             let vj = *v.add(j);
-            let vjv = _mm256_set1_pd(vj);
             let mut acc = *col.add(j) * vj;
-            let (mut s0, mut s1) = (_mm256_setzero_pd(), _mm256_setzero_pd());
-            let mut i = j + 1;
-            while i + 8 <= m {
-                let a0 = _mm256_loadu_pd(col.add(i));
-                let a1 = _mm256_loadu_pd(col.add(i + 4));
-                s0 = _mm256_fmadd_pd(a0, _mm256_loadu_pd(v.add(i)), s0);
-                s1 = _mm256_fmadd_pd(a1, _mm256_loadu_pd(v.add(i + 4)), s1);
-                _mm256_storeu_pd(y.add(i), _mm256_fmadd_pd(a0, vjv, _mm256_loadu_pd(y.add(i))));
-                _mm256_storeu_pd(y.add(i + 4), _mm256_fmadd_pd(a1, vjv, _mm256_loadu_pd(y.add(i + 4))));
-                i += 8;
-            }
-            while i < m {
+            for i in j + 1..m {
                 let aij = *col.add(i);
                 acc += aij * *v.add(i);
                 *y.add(i) += aij * vj;
-                i += 1;
             }
-            let s = _mm256_add_pd(s0, s1);
-            let mut lanes = [0.0; 4];
-            _mm256_storeu_pd(lanes.as_mut_ptr(), s);
-            *y.add(j) += acc + (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+            *y.add(j) += acc;
         }
+        j += 1;
     }
 }
 
@@ -711,5 +838,51 @@ mod tests {
         for (n, seed) in [(37, 5), (300, 6), (701, 7)] {
             check(&gear_like(n, seed), &format!("gear-like n = {n}"), false);
         }
+    }
+}
+
+#[cfg(test)]
+mod timing {
+    use super::*;
+    use faer::Mat;
+    use std::time::Instant;
+
+    /// Old (faer's unblocked) against new, alternately, best of 5, n = 2000:
+    /// `cargo test --release --lib tridiagonal::timing -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn old_against_new() {
+        let n: usize = std::env::var("TRIDIAG_N")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(2000);
+        let a = Mat::from_fn(n, n, |i, j| {
+            ((i * 7 + j * 13) % 101) as f64 / 101.0 + ((i + j) % 7) as f64 / 7.0
+        });
+        let bs = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(n, n);
+        let mut best = [f64::MAX; 3];
+        for _ in 0..5 {
+            for variant in 0..3 {
+                if std::env::var("TRIDIAG_ONLY").is_ok_and(|v| v != variant.to_string()) {
+                    continue;
+                }
+                let mut t = Mat::<f64>::zeros(n, n);
+                t.copy_from_triangular_lower(&a);
+                let mut h = Mat::<f64>::zeros(bs, n - 1);
+                let start = Instant::now();
+                match variant {
+                    0 => unblocked(t.as_mut(), h.as_mut()),
+                    v => tridiagonalize_with(t.as_mut(), h.as_mut(), v),
+                }
+                best[variant] = best[variant].min(start.elapsed().as_secs_f64());
+            }
+        }
+        eprintln!(
+            "n = {n}: faer tridiag_in_place {:.0} ms, blocked 1 thread {:.0} ms, 2 threads {:.0} ms; old / new {:.2}",
+            best[0] * 1e3,
+            best[1] * 1e3,
+            best[2] * 1e3,
+            best[0] / best[2]
+        );
     }
 }
