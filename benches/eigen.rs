@@ -247,6 +247,7 @@ fn summary() {
         lambda[2],
         worst_residual(&model, &lambda, &phi, lambda_max),
     );
+    tridiagonal_comparison(&k, &model.m);
     let ((l_qr, phi_qr), t_qr) = best(2, &|| dense_solve_with(&k, &model.m, TridiagonalMethod::Qr));
     println!(
         "  dense geardyn solve, faer tridiagonal QR (previous path), 2000 DOF: min {:.0} ms of 2; \
@@ -293,6 +294,73 @@ fn summary() {
             agree,
         );
     }
+}
+
+/// The tridiagonalization of the production path (`geardyn::modal::tridiagonal`, blocked, two
+/// threads) against faer's `tridiag_in_place` (unblocked, the previous path), alternately in
+/// this process on the mass-scaled 2000-DOF matrix, best of 7 each (the machine being
+/// shared, the ratio of minima is the robust figure); then the phases of the production
+/// eigensolver, best of 3.
+fn tridiagonal_comparison(k: &Mat<f64>, m: &[f64]) {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::evd::tridiag::{tridiag_in_place, tridiag_in_place_scratch};
+    let n = m.len();
+    let s: Vec<f64> = m.iter().map(|x| x.sqrt()).collect();
+    let a = Mat::from_fn(n, n, |i, j| k[(i, j)] / (s[i] * s[j]));
+    let bs = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(n, n);
+    let mut memory = MemBuffer::new(tridiag_in_place_scratch::<f64>(n, faer::Par::Seq, Default::default()));
+    let (mut old, mut new) = (Duration::MAX, Duration::MAX);
+    for _ in 0..7 {
+        for blocked in [false, true] {
+            let mut t = Mat::<f64>::zeros(n, n);
+            t.copy_from_triangular_lower(&a);
+            let mut h = Mat::<f64>::zeros(bs, n - 1);
+            let ((), time) = timed(|| {
+                if blocked {
+                    geardyn::modal::tridiagonal::tridiagonalize(t.as_mut(), h.as_mut());
+                } else {
+                    tridiag_in_place(
+                        t.as_mut(),
+                        h.as_mut(),
+                        faer::Par::Seq,
+                        MemStack::new(&mut memory),
+                        Default::default(),
+                    );
+                }
+            });
+            if blocked {
+                new = new.min(time);
+            } else {
+                old = old.min(time);
+            }
+        }
+    }
+    println!(
+        "  tridiagonalization, 2000 DOF, alternately: faer tridiag_in_place (unblocked, 1 core) min {:.0} ms, \
+         geardyn blocked (2 threads) min {:.0} ms of 7; speed-up {:.2}",
+        ms(old),
+        ms(new),
+        old.as_secs_f64() / new.as_secs_f64()
+    );
+    let mut best = solve::Phases {
+        tridiagonalization: Duration::MAX,
+        tridiagonal_eigen: Duration::MAX,
+        back_transformation: Duration::MAX,
+    };
+    for _ in 0..3 {
+        let mut p = solve::Phases::default();
+        solve::symmetric_eigen_phases(a.as_ref(), TridiagonalMethod::default(), &mut p).expect("eigensolver");
+        best.tridiagonalization = best.tridiagonalization.min(p.tridiagonalization);
+        best.tridiagonal_eigen = best.tridiagonal_eigen.min(p.tridiagonal_eigen);
+        best.back_transformation = best.back_transformation.min(p.back_transformation);
+    }
+    println!(
+        "  phases of the production eigensolver, 2000 DOF (min of 3 each): tridiagonalization {:.0} ms, \
+         divide and conquer {:.0} ms, back-transformation {:.0} ms",
+        ms(best.tridiagonalization),
+        ms(best.tridiagonal_eigen),
+        ms(best.back_transformation)
+    );
 }
 
 /// LAPACK through `benches/scipy_eigh.py` (dsygvd), 2 threads and 1 thread, when

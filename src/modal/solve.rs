@@ -10,7 +10,6 @@
 
 use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::evd::tridiag::{tridiag_in_place, tridiag_in_place_scratch};
 use faer::linalg::evd::{
     ComputeEigenvectors, SelfAdjointEvdParams, self_adjoint_evd_scratch, tridiagonal_self_adjoint_evd,
 };
@@ -143,6 +142,23 @@ pub fn symmetric_eigen(a: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>), Solve
 /// relative one: residuals and orthogonality of about n eps or less (`tests/eigen_accuracy.rs`).
 /// Scaling by a power of two is exact; LAPACK's dstedc does the same per block.
 pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Result<(Vec<f64>, Mat<f64>), SolveError> {
+    symmetric_eigen_phases(a, method, &mut Phases::default())
+}
+
+/// Wall-clock times of the three steps of [`symmetric_eigen_with`] (benchmarks).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Phases {
+    pub tridiagonalization: std::time::Duration,
+    pub tridiagonal_eigen: std::time::Duration,
+    pub back_transformation: std::time::Duration,
+}
+
+/// [`symmetric_eigen_with`], recording the time of each step in `phases`.
+pub fn symmetric_eigen_phases(
+    a: MatRef<'_, f64>,
+    method: TridiagonalMethod,
+    phases: &mut Phases,
+) -> Result<(Vec<f64>, Mat<f64>), SolveError> {
     let n = a.nrows();
     if n == 0 {
         return Ok((Vec::new(), Mat::zeros(0, 0)));
@@ -161,7 +177,6 @@ pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Re
     }
     let bs = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(n, n);
     let scratch = StackReq::any_of(&[
-        tridiag_in_place_scratch::<f64>(n, par, params.tridiag.into()),
         self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, par, params.into()),
         apply_block_householder_sequence_on_the_left_in_place_scratch::<f64>(n - 1, bs, n),
     ]);
@@ -169,15 +184,18 @@ pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Re
     let stack = MemStack::new(&mut memory);
 
     // 1. Tridiagonalization: T in the diagonal and subdiagonal, Q's reflectors below.
+    let start = std::time::Instant::now();
     let mut trid = Mat::<f64>::zeros(n, n);
     trid.copy_from_triangular_lower(a);
     let mut householder = Mat::<f64>::zeros(bs, n - 1);
-    tridiag_in_place(trid.as_mut(), householder.as_mut(), par, stack, params.tridiag.into());
+    super::tridiagonal::tridiagonalize(trid.as_mut(), householder.as_mut());
     let d: Vec<f64> = (0..n).map(|i| trid[(i, i)]).collect();
     let mut e: Vec<f64> = (0..n - 1).map(|i| trid[(i + 1, i)]).collect();
     if d.iter().chain(&e).any(|x| !x.is_finite()) {
         return Err(SolveError::NoConvergence);
     }
+    phases.tridiagonalization = start.elapsed();
+    let clock = std::time::Instant::now();
 
     // 2. Unreduced blocks, each scaled and solved into the diagonal block of W (T = W L W^T).
     for i in 0..n - 1 {
@@ -227,6 +245,9 @@ pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Re
         start = end;
     }
 
+    phases.tridiagonal_eigen = clock.elapsed();
+    let clock = std::time::Instant::now();
+
     // 3. Ascending order, then U = Q W.
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&i, &j| lambda[i].total_cmp(&lambda[j]));
@@ -240,6 +261,7 @@ pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Re
         bs,
         stack,
     )?;
+    phases.back_transformation = clock.elapsed();
     Ok((eigenvalues, u))
 }
 

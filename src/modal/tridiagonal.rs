@@ -37,6 +37,8 @@ use faer::{Accum, ColMut, MatMut, MatRef, Par};
 const BLOCKED_MIN: usize = 256;
 /// Panel width: columns whose rank-2 updates are deferred to one rank-2k update.
 const PANEL: usize = 32;
+/// At most this many chunks per product (each with its partial result).
+const PRODUCT_CHUNKS: usize = 16;
 /// Trailing orders below which the per-column product stays on one thread (the wake-up
 /// costs more than half a product).
 const SPLIT_MIN: usize = 128;
@@ -145,7 +147,8 @@ struct Context {
     vw: Raw,
     /// n x 2nb: [W | V], so that V W^T + W V^T is one product [V W] [W V]^T.
     wv: Raw,
-    /// The worker's part of y = A22 v.
+    /// One partial product y per chunk of A22 v (n x PRODUCT_CHUNKS), summed in chunk
+    /// order afterwards: the result does not depend on which thread ran which chunk.
     y: Raw,
     _buffers: (Vec<f64>, Vec<f64>, Vec<f64>),
 }
@@ -163,7 +166,7 @@ impl Context {
         };
         let mut vw = vec![0.0; n * 2 * nb];
         let mut wv = vec![0.0; n * 2 * nb];
-        let mut y = vec![0.0; n];
+        let mut y = vec![0.0; n * PRODUCT_CHUNKS];
         Context {
             n,
             nb,
@@ -205,7 +208,7 @@ impl Context {
             let job = Job::Update { t0 };
             match team {
                 Some(team) if m >= SPLIT_MIN => {
-                    team.run(job, chunks(m, 1 << 17, 8), |q| self.chunk(job, q, false));
+                    team.run(job, chunks(m, 1 << 17, 8), |q| self.chunk(job, q));
                 }
                 _ => self.update(t0, 0, m),
             }
@@ -258,18 +261,23 @@ impl Context {
                 // 3. w = A22 v, A22 the trailing matrix at the start of the panel.
                 let w = vw.at(c + 1, nb + i);
                 std::slice::from_raw_parts_mut(w, m).fill(0.0);
-                let job = Job::Product { c, i };
-                match team {
-                    Some(team) if m >= SPLIT_MIN => {
-                        if team.run(job, chunks(m, 1 << 15, 16), |q| self.chunk(job, q, false)) {
-                            let ws = std::slice::from_raw_parts_mut(w, m);
-                            let ys = std::slice::from_raw_parts(self.y.ptr, m);
-                            for (w, y) in ws.iter_mut().zip(ys) {
-                                *w += y;
-                            }
+                if m >= SPLIT_MIN {
+                    let job = Job::Product { c, i };
+                    let count = chunks(m, 1 << 15, PRODUCT_CHUNKS);
+                    match team {
+                        Some(team) => _ = team.run(job, count, |q| self.chunk(job, q)),
+                        None => (0..count).for_each(|q| self.chunk(job, q)),
+                    }
+                    let ws = std::slice::from_raw_parts_mut(w, m);
+                    for q in 0..count {
+                        let from = bound(m, q, count);
+                        let ys = std::slice::from_raw_parts(self.y.at(from, q), m - from);
+                        for (w, y) in ws[from..].iter_mut().zip(ys) {
+                            *w += y;
                         }
                     }
-                    _ => symv_columns(a.at(c + 1, c + 1), a.ld, m, 0, m, v, w),
+                } else {
+                    symv_columns(a.at(c + 1, c + 1), a.ld, m, 0, m, v, w);
                 }
                 // ... minus the panel's deferred updates: w -= V (W^T v) + W (V^T v).
                 if i > 0 {
@@ -325,31 +333,27 @@ impl Context {
         }
     }
 
-    /// The worker's preparation for a job it joined: its partial product starts at zero.
-    fn prepare(&self, job: Job) {
-        if let Job::Product { c, .. } = job {
-            // SAFETY: y is the worker's inside a job.
-            unsafe { std::slice::from_raw_parts_mut(self.y.ptr, self.n - c - 1).fill(0.0) };
-        }
-    }
-
-    /// Chunk q of a job (of `chunks(..)` chunks of equal area), by the main thread into W's
-    /// column or by the worker into its y.
-    fn chunk(&self, job: Job, q: usize, worker: bool) {
+    /// Chunk q of a job (of `chunks(..)` chunks of equal area), on either thread.
+    fn chunk(&self, job: Job, q: usize) {
         match job {
             Job::Product { c, i } => {
                 let m = self.n - c - 1;
-                let count = chunks(m, 1 << 15, 16);
+                let count = chunks(m, 1 << 15, PRODUCT_CHUNKS);
                 let (from, to) = (bound(m, q, count), bound(m, q + 1, count));
                 // SAFETY: `Team` protocol: A's trailing block and V's column are read-only
-                // now; each thread writes its own partial product, and only rows from.. of it.
+                // now; chunk q's partial product (rows from.. of y's column q) is its own.
                 unsafe {
-                    let y = if worker {
-                        self.y.ptr
-                    } else {
-                        self.vw.at(c + 1, self.nb + i)
-                    };
-                    symv_columns(self.a.at(c + 1, c + 1), self.a.ld, m, from, to, self.vw.at(c + 1, i), y);
+                    let y = self.y.at(from, q);
+                    std::slice::from_raw_parts_mut(y, m - from).fill(0.0);
+                    symv_columns(
+                        self.a.at(c + 1, c + 1),
+                        self.a.ld,
+                        m,
+                        from,
+                        to,
+                        self.vw.at(c + 1, i),
+                        y.sub(from),
+                    );
                 }
             }
             Job::Update { t0 } => {
@@ -532,9 +536,8 @@ impl Team {
                 1 => Job::Update { t0: x },
                 _ => return,
             };
-            ctx.prepare(job);
             while let Some(q) = self.take(false) {
-                ctx.chunk(job, q, true);
+                ctx.chunk(job, q);
             }
             self.done.store(seen, Ordering::Release);
         }
@@ -830,6 +833,26 @@ mod tests {
     fn random_matrices() {
         for (n, seed) in [(5, 1), (37, 2), (300, 3), (700, 4)] {
             check(&random_symmetric(n, seed), &format!("random n = {n}"), true);
+        }
+    }
+
+    #[test]
+    fn same_bits_on_one_thread_or_two() {
+        // The chunks' partial products are summed in a fixed order, whoever ran them.
+        let a = random_symmetric(700, 8);
+        let n = a.nrows();
+        let bs = recommended_block_size::<f64>(n, n);
+        let run = |threads: usize| {
+            let mut t = Mat::<f64>::zeros(n, n);
+            t.copy_from_triangular_lower(&a);
+            let mut h = Mat::<f64>::zeros(bs, n - 1);
+            tridiagonalize_with(t.as_mut(), h.as_mut(), threads);
+            (t, h)
+        };
+        let (t1, h1) = run(1);
+        for _ in 0..3 {
+            let (t2, h2) = run(2);
+            assert!(t1 == t2 && h1 == h2);
         }
     }
 
