@@ -2,8 +2,9 @@
 //!
 //! Reduced to a standard one with the Cholesky factor of M (M = L L^T):
 //! A = L^-1 K L^-T, A y = lambda y, phi = L^-T y (for a diagonal M, a scaling). The
-//! standard problem is solved by [`symmetric_eigen`] (faer's tridiagonalization, divide and
-//! conquer and back-transformation, arranged as LAPACK's dsyevd), which gives sorted
+//! standard problem is solved by [`symmetric_eigen`] (a blocked two-thread tridiagonalization,
+//! [`super::tridiagonal`], then faer's divide and conquer and back-transformation, arranged
+//! as LAPACK's dsyevd), which gives sorted
 //! eigenvalues and orthonormal y, so the phi are mass-normalised (Phi^T M Phi = I). This
 //! is LAPACK's dsygv reduction; faer has no generalized symmetric driver, and its general
 //! QZ path is slow and fails at a few hundred DOF.
@@ -113,7 +114,8 @@ pub fn symmetric_eigen(a: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>), Solve
 /// Eigenvalues (ascending) and orthonormal eigenvectors of a symmetric matrix (lower
 /// triangle read). The LAPACK dsyevd / dstedc structure on faer's kernels:
 ///
-/// 1. A = Q T Q^T by faer's blocked Householder tridiagonalization;
+/// 1. A = Q T Q^T by the blocked Householder tridiagonalization of [`super::tridiagonal`]
+///    (LAPACK's dsytrd / dlatrd on two threads, in faer's storage);
 /// 2. T split into unreduced blocks where |e_i| <= eps sqrt(|d_i| |d_i+1|) (dstedc's test),
 ///    each block scaled by a power of two to max |t_ij| in [1/2, 1) and solved by faer's
 ///    tridiagonal eigensolver (divide and conquer for blocks of 128 and more, else QR);
