@@ -1,9 +1,10 @@
 //! Modal-analysis benchmarks required by the modal-analysis issue:
 //!
 //! 1. the 2,000-DOF dense symmetric-definite solve (diagonal `M`, so the
-//!    Cholesky reduction is a `D^{-1/2}` scaling, then faer's tridiagonalization,
-//!    divide and conquer on scaled unreduced blocks and back-transformation, all
-//!    modes: `geardyn::modal::solve::solve`), to compare with LAPACK's driver
+//!    Cholesky reduction is a `D^{-1/2}` scaling, then the blocked two-thread
+//!    tridiagonalization (`geardyn::modal::tridiagonal`), faer's divide and conquer
+//!    on scaled unreduced blocks and back-transformation, all modes:
+//!    `geardyn::modal::solve::solve`), to compare with LAPACK's driver
 //!    through `scipy.linalg.eigh(K, M)` (`benches/scipy_eigh.py`, which
 //!    builds the very same matrices; run by the summary when `GEARDYN_PYTHON`
 //!    names a python with numpy and scipy), with faer's tridiagonal QR (the
@@ -239,7 +240,7 @@ fn summary() {
     let ((lambda, phi), t_dense) = best(3, &|| dense_solve(&k, &model.m));
     let lambda_max = lambda[lambda.len() - 1];
     println!(
-        "  dense geardyn solve (faer tridiag + scaled D&C, production), 2000 DOF, all modes: min {:.0} ms of 3; \
+        "  dense geardyn solve (blocked tridiag + scaled D&C, production), 2000 DOF, all modes: min {:.0} ms of 3; \
          lowest w^2 = {:.6e}, {:.6e}, {:.6e}; worst residual/lambda_max {:.1e}",
         ms(t_dense),
         lambda[0],

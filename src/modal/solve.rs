@@ -168,11 +168,13 @@ pub fn symmetric_eigen_phases(
     if n == 1 {
         return Ok((vec![a[(0, 0)]], Mat::from_fn(1, 1, |_, _| 1.0)));
     }
-    // Sequential: faer's rayon backend (+ rayon, crossbeam) showed no reliable gain on the
-    // shared 2-core machine (README, Benchmarks): its parallel tridiagonalization was
-    // slower, the other two phases 20 % faster. The back-transformation splits columns
-    // across cores itself.
-    let par = Par::Seq;
+    // The divide and conquer on faer's rayon backend (its merges' products and the two halves
+    // of each split on all cores): 0.26-0.28 s instead of 0.35-0.39 s at n = 2000 in
+    // alternating runs on the 2-core machine (README, Benchmarks). The tridiagonalization and
+    // the back-transformation split their work across the cores themselves (faer's rayon
+    // tridiagonalization was slower than its sequential one here). Small problems stay
+    // sequential: nothing to gain from waking the pool.
+    let par = if n >= 256 { Par::rayon(0) } else { Par::Seq };
     let mut params: SelfAdjointEvdParams = faer::Auto::<f64>::auto();
     if method == TridiagonalMethod::Qr {
         params.recursion_threshold = usize::MAX;
