@@ -122,10 +122,12 @@ pub fn symmetric_eigen(a: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>), Solve
 /// 3. eigenpairs sorted, eigenvectors back-transformed by Q (faer's blocked Householder
 ///    application, BLAS3, column blocks on all cores: [`back_transform`]).
 ///
-/// Where the time goes at n = 2000 (one core): tridiagonalization 0.7 s (faer 0.24's is
-/// unblocked: each column's fused rank-2 update and product sweep the trailing matrix, so it
-/// is memory bound; its rayon version was slower here, 0.9-1.5 s), divide and conquer
-/// 0.38 s, back-transformation 0.35 s (0.22 s on two cores).
+/// Where the time goes at n = 2000 on the 2-core machine (minima of bench runs,
+/// 2026-12-13, `benches/eigen.rs`): tridiagonalization 0.33-0.45 s (faer 0.24's unblocked
+/// `tridiag_in_place`, which this replaced, took 0.58-0.65 s in the same runs, alternating:
+/// 1.6-1.9x; it is bound by reading the trailing matrix once per column, 10.7 GB at this size,
+/// which two cores share), divide and conquer 0.22-0.28 s (rayon; 0.35-0.39 s sequential),
+/// back-transformation 0.17-0.19 s.
 ///
 /// Why the scaling: faer 0.24's divide and conquer (`tridiag_evd.rs`) does not scale its
 /// input (its QR algorithm does), while its secular-equation root finder

@@ -17,6 +17,14 @@
 //! threads (a persistent worker inside a thread scope, woken per column), and so is the
 //! rank-2k update.
 //!
+//! Measured at n = 2000 on the 2-core machine (`benches/eigen.rs` summary, faer's and this
+//! one alternately in one process, minima of 7, 2026-12-13): 0.33-0.40 s against faer's
+//! 0.58-0.65 s, 1.6-1.9x. On one thread it is only about 5 % faster than faer's: the product
+//! streams the trailing triangle (10.7 GB over the reduction at this size) at about 25 GB/s,
+//! one core's share of the cache bandwidth, so the gain is the second core's bandwidth plus
+//! the rank-2k update at level-3 speed. The split is dynamic (see `Team`) so that a core
+//! busy with another process slows the reduction down to one thread's speed, not below.
+//!
 //! The output is exactly faer's storage, so faer's tridiagonal solvers and its blocked
 //! Householder application take it unchanged: T in the diagonal and subdiagonal, the
 //! essential parts of the reflectors below the subdiagonal (faer's `make_householder_in_place`
