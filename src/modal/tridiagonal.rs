@@ -167,7 +167,6 @@ unsafe impl Sync for Context {}
 impl Context {
     fn new(a: MatMut<'_, f64>, nb: usize) -> Self {
         let n = a.nrows();
-        let a = a;
         let a = Raw {
             ptr: a.as_ptr_mut(),
             ld: a.col_stride() as usize,
@@ -893,7 +892,7 @@ mod timing {
         let bs = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(n, n);
         let mut best = [f64::MAX; 3];
         for _ in 0..5 {
-            for variant in 0..3 {
+            for (variant, best) in best.iter_mut().enumerate() {
                 if std::env::var("TRIDIAG_ONLY").is_ok_and(|v| v != variant.to_string()) {
                     continue;
                 }
@@ -905,7 +904,7 @@ mod timing {
                     0 => unblocked(t.as_mut(), h.as_mut()),
                     v => tridiagonalize_with(t.as_mut(), h.as_mut(), v),
                 }
-                best[variant] = best[variant].min(start.elapsed().as_secs_f64());
+                *best = best.min(start.elapsed().as_secs_f64());
             }
         }
         eprintln!(
