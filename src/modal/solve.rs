@@ -2,15 +2,15 @@
 //!
 //! Reduced to a standard one with the Cholesky factor of M (M = L L^T):
 //! A = L^-1 K L^-T, A y = lambda y, phi = L^-T y (for a diagonal M, a scaling). The
-//! standard problem is solved by [`symmetric_eigen`] (faer's tridiagonalization, divide and
-//! conquer and back-transformation, arranged as LAPACK's dsyevd), which gives sorted
+//! standard problem is solved by [`symmetric_eigen`] (a blocked two-thread tridiagonalization,
+//! [`super::tridiagonal`], then faer's divide and conquer and back-transformation, arranged
+//! as LAPACK's dsyevd), which gives sorted
 //! eigenvalues and orthonormal y, so the phi are mass-normalised (Phi^T M Phi = I). This
 //! is LAPACK's dsygv reduction; faer has no generalized symmetric driver, and its general
 //! QZ path is slow and fails at a few hundred DOF.
 
 use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::evd::tridiag::{tridiag_in_place, tridiag_in_place_scratch};
 use faer::linalg::evd::{
     ComputeEigenvectors, SelfAdjointEvdParams, self_adjoint_evd_scratch, tridiagonal_self_adjoint_evd,
 };
@@ -114,17 +114,20 @@ pub fn symmetric_eigen(a: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>), Solve
 /// Eigenvalues (ascending) and orthonormal eigenvectors of a symmetric matrix (lower
 /// triangle read). The LAPACK dsyevd / dstedc structure on faer's kernels:
 ///
-/// 1. A = Q T Q^T by faer's blocked Householder tridiagonalization;
+/// 1. A = Q T Q^T by the blocked Householder tridiagonalization of [`super::tridiagonal`]
+///    (LAPACK's dsytrd / dlatrd on two threads, in faer's storage);
 /// 2. T split into unreduced blocks where |e_i| <= eps sqrt(|d_i| |d_i+1|) (dstedc's test),
 ///    each block scaled by a power of two to max |t_ij| in [1/2, 1) and solved by faer's
 ///    tridiagonal eigensolver (divide and conquer for blocks of 128 and more, else QR);
 /// 3. eigenpairs sorted, eigenvectors back-transformed by Q (faer's blocked Householder
 ///    application, BLAS3, column blocks on all cores: [`back_transform`]).
 ///
-/// Where the time goes at n = 2000 (one core): tridiagonalization 0.7 s (faer 0.24's is
-/// unblocked: each column's fused rank-2 update and product sweep the trailing matrix, so it
-/// is memory bound; its rayon version was slower here, 0.9-1.5 s), divide and conquer
-/// 0.38 s, back-transformation 0.35 s (0.22 s on two cores).
+/// Where the time goes at n = 2000 on the 2-core machine (minima of bench runs,
+/// 2026-12-13, `benches/eigen.rs`): tridiagonalization 0.33-0.45 s (faer 0.24's unblocked
+/// `tridiag_in_place`, which this replaced, took 0.58-0.65 s in the same runs, alternating:
+/// 1.6-1.9x; it is bound by reading the trailing matrix once per column, 10.7 GB at this size,
+/// which two cores share), divide and conquer 0.22-0.28 s (rayon; 0.35-0.39 s sequential),
+/// back-transformation 0.17-0.19 s.
 ///
 /// Why the scaling: faer 0.24's divide and conquer (`tridiag_evd.rs`) does not scale its
 /// input (its QR algorithm does), while its secular-equation root finder
@@ -143,6 +146,23 @@ pub fn symmetric_eigen(a: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>), Solve
 /// relative one: residuals and orthogonality of about n eps or less (`tests/eigen_accuracy.rs`).
 /// Scaling by a power of two is exact; LAPACK's dstedc does the same per block.
 pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Result<(Vec<f64>, Mat<f64>), SolveError> {
+    symmetric_eigen_phases(a, method, &mut Phases::default())
+}
+
+/// Wall-clock times of the three steps of [`symmetric_eigen_with`] (benchmarks).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Phases {
+    pub tridiagonalization: std::time::Duration,
+    pub tridiagonal_eigen: std::time::Duration,
+    pub back_transformation: std::time::Duration,
+}
+
+/// [`symmetric_eigen_with`], recording the time of each step in `phases`.
+pub fn symmetric_eigen_phases(
+    a: MatRef<'_, f64>,
+    method: TridiagonalMethod,
+    phases: &mut Phases,
+) -> Result<(Vec<f64>, Mat<f64>), SolveError> {
     let n = a.nrows();
     if n == 0 {
         return Ok((Vec::new(), Mat::zeros(0, 0)));
@@ -150,18 +170,19 @@ pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Re
     if n == 1 {
         return Ok((vec![a[(0, 0)]], Mat::from_fn(1, 1, |_, _| 1.0)));
     }
-    // Sequential: faer's rayon backend (+ rayon, crossbeam) showed no reliable gain on the
-    // shared 2-core machine (README, Benchmarks): its parallel tridiagonalization was
-    // slower, the other two phases 20 % faster. The back-transformation splits columns
-    // across cores itself.
-    let par = Par::Seq;
+    // The divide and conquer on faer's rayon backend (its merges' products and the two halves
+    // of each split on all cores): 0.26-0.28 s instead of 0.35-0.39 s at n = 2000 in
+    // alternating runs on the 2-core machine (README, Benchmarks). The tridiagonalization and
+    // the back-transformation split their work across the cores themselves (faer's rayon
+    // tridiagonalization was slower than its sequential one here). Small problems stay
+    // sequential: nothing to gain from waking the pool.
+    let par = if n >= 256 { Par::rayon(0) } else { Par::Seq };
     let mut params: SelfAdjointEvdParams = faer::Auto::<f64>::auto();
     if method == TridiagonalMethod::Qr {
         params.recursion_threshold = usize::MAX;
     }
     let bs = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(n, n);
     let scratch = StackReq::any_of(&[
-        tridiag_in_place_scratch::<f64>(n, par, params.tridiag.into()),
         self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, par, params.into()),
         apply_block_householder_sequence_on_the_left_in_place_scratch::<f64>(n - 1, bs, n),
     ]);
@@ -169,15 +190,18 @@ pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Re
     let stack = MemStack::new(&mut memory);
 
     // 1. Tridiagonalization: T in the diagonal and subdiagonal, Q's reflectors below.
+    let start = std::time::Instant::now();
     let mut trid = Mat::<f64>::zeros(n, n);
     trid.copy_from_triangular_lower(a);
     let mut householder = Mat::<f64>::zeros(bs, n - 1);
-    tridiag_in_place(trid.as_mut(), householder.as_mut(), par, stack, params.tridiag.into());
+    super::tridiagonal::tridiagonalize(trid.as_mut(), householder.as_mut());
     let d: Vec<f64> = (0..n).map(|i| trid[(i, i)]).collect();
     let mut e: Vec<f64> = (0..n - 1).map(|i| trid[(i + 1, i)]).collect();
     if d.iter().chain(&e).any(|x| !x.is_finite()) {
         return Err(SolveError::NoConvergence);
     }
+    phases.tridiagonalization = start.elapsed();
+    let clock = std::time::Instant::now();
 
     // 2. Unreduced blocks, each scaled and solved into the diagonal block of W (T = W L W^T).
     for i in 0..n - 1 {
@@ -227,6 +251,9 @@ pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Re
         start = end;
     }
 
+    phases.tridiagonal_eigen = clock.elapsed();
+    let clock = std::time::Instant::now();
+
     // 3. Ascending order, then U = Q W.
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&i, &j| lambda[i].total_cmp(&lambda[j]));
@@ -240,6 +267,7 @@ pub fn symmetric_eigen_with(a: MatRef<'_, f64>, method: TridiagonalMethod) -> Re
         bs,
         stack,
     )?;
+    phases.back_transformation = clock.elapsed();
     Ok((eigenvalues, u))
 }
 
