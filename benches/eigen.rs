@@ -34,12 +34,10 @@ use faer::Mat;
 use geardyn::modal::partial::{PartialModes, SparseModel, lowest_modes, modes_below};
 use geardyn::modal::solve::{self, TridiagonalMethod};
 
+mod common;
+
 fn main() {
-    divan::main();
-    // `cargo test --benches` runs divan in test mode: skip the summary there.
-    if !std::env::args().any(|a| a == "--test") {
-        summary();
-    }
+    common::main_with_summary(summary);
 }
 
 /// Lumped model: full symmetric `K` as triplets, diagonal `M`.
