@@ -67,8 +67,7 @@ pub fn solve_with(k: MatRef<'_, f64>, m: MatRef<'_, f64>, method: TridiagonalMet
             }
             s.push(mi.sqrt());
         }
-        let a = Mat::from_fn(n, n, |i, j| 0.5 * (k[(i, j)] + k[(j, i)]) / (s[i] * s[j]));
-        let (eigenvalues, mut modes) = symmetric_eigen_with(a.as_ref(), method)?;
+        let (eigenvalues, mut modes) = eigen_of_lower(scaled_lower(k, &s), method, &mut Phases::default())?;
         for j in 0..n {
             for (i, si) in s.iter().enumerate() {
                 modes[(i, j)] /= si;
@@ -87,6 +86,25 @@ pub fn solve_with(k: MatRef<'_, f64>, m: MatRef<'_, f64>, method: TridiagonalMet
     let (eigenvalues, mut modes) = symmetric_eigen_with(a.as_ref(), method)?;
     l.transpose().solve_upper_triangular_in_place(modes.as_mut());
     Ok(Eigen { eigenvalues, modes })
+}
+
+/// The lower triangle of S^-1 (K + K^T) / 2 S^-1 for S = diag(s), the rest zero. Filled by
+/// 64 x 64 tiles, so that the transposed reads of K stay in cache (half the time of a
+/// whole-matrix pass plus a copy of its lower triangle at n = 2000).
+fn scaled_lower(k: MatRef<'_, f64>, s: &[f64]) -> Mat<f64> {
+    const TILE: usize = 64;
+    let n = s.len();
+    let mut a = Mat::<f64>::zeros(n, n);
+    for j0 in (0..n).step_by(TILE) {
+        for i0 in (j0..n).step_by(TILE) {
+            for j in j0..(j0 + TILE).min(n) {
+                for i in i0.max(j)..(i0 + TILE).min(n) {
+                    a[(i, j)] = 0.5 * (k[(i, j)] + k[(j, i)]) / (s[i] * s[j]);
+                }
+            }
+        }
+    }
+    a
 }
 
 /// True when every off-diagonal entry is exactly zero.
@@ -163,12 +181,24 @@ pub fn symmetric_eigen_phases(
     method: TridiagonalMethod,
     phases: &mut Phases,
 ) -> Result<(Vec<f64>, Mat<f64>), SolveError> {
-    let n = a.nrows();
+    let mut lower = Mat::<f64>::zeros(a.nrows(), a.nrows());
+    lower.copy_from_triangular_lower(a);
+    eigen_of_lower(lower, method, phases)
+}
+
+/// [`symmetric_eigen_phases`] of the matrix whose lower triangle is `trid` (the upper one is
+/// not read), reduced in place.
+fn eigen_of_lower(
+    mut trid: Mat<f64>,
+    method: TridiagonalMethod,
+    phases: &mut Phases,
+) -> Result<(Vec<f64>, Mat<f64>), SolveError> {
+    let n = trid.nrows();
     if n == 0 {
         return Ok((Vec::new(), Mat::zeros(0, 0)));
     }
     if n == 1 {
-        return Ok((vec![a[(0, 0)]], Mat::from_fn(1, 1, |_, _| 1.0)));
+        return Ok((vec![trid[(0, 0)]], Mat::from_fn(1, 1, |_, _| 1.0)));
     }
     // The divide and conquer on faer's rayon backend (its merges' products and the two halves
     // of each split on all cores): 0.26-0.28 s instead of 0.35-0.39 s at n = 2000 in
@@ -191,8 +221,6 @@ pub fn symmetric_eigen_phases(
 
     // 1. Tridiagonalization: T in the diagonal and subdiagonal, Q's reflectors below.
     let start = std::time::Instant::now();
-    let mut trid = Mat::<f64>::zeros(n, n);
-    trid.copy_from_triangular_lower(a);
     let mut householder = Mat::<f64>::zeros(bs, n - 1);
     super::tridiagonal::tridiagonalize(trid.as_mut(), householder.as_mut());
     let d: Vec<f64> = (0..n).map(|i| trid[(i, i)]).collect();
