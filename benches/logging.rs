@@ -13,7 +13,7 @@ use geardyn::pipeline::Study;
 const DURATION_S: f64 = 0.5;
 
 /// A longer run: with [`DURATION_S`], the cost per simulated second, fixed costs aside.
-const LONG_S: f64 = 4.0;
+const LONG_S: f64 = 8.0;
 
 mod common;
 use common::reference;
@@ -84,10 +84,10 @@ fn logged_default_rates(bencher: divan::Bencher) {
 
 fn summary() {
     let (s, k) = reference();
-    // Least wall and CPU time of 7 runs (the machine's noise only ever adds time), and the
+    // Least wall and CPU time of 15 runs (the machine's noise only ever adds time), and the
     // log size (bytes) of a run of `duration_s`.
     let best = |options: Option<LogOptions>, duration_s: f64| {
-        (0..7)
+        (0..15)
             .map(|_| run_for(&s, &k, options, duration_s))
             .reduce(|a, b| Cost {
                 wall_s: a.wall_s.min(b.wall_s),
@@ -97,7 +97,7 @@ fn summary() {
             .unwrap()
     };
     let (short, long) = (DURATION_S, LONG_S);
-    println!("\nMCAP logging on the reference at 1000 rpm, default exact integrator (best of 7):");
+    println!("\nMCAP logging on the reference at 1000 rpm, default exact integrator (best of 15):");
     let fixed = best(Some(LogOptions::default()), 1e-3).wall_s - best(None, 1e-3).wall_s;
     println!(
         "  fixed cost of a log (file, provenance, modes.json attachment, finish): {:.1} ms",
