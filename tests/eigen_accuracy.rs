@@ -12,6 +12,9 @@ use geardyn::model::{self, assemble};
 use geardyn::pipeline;
 use geardyn::scenario::{self, synthetic};
 
+mod common;
+use common::gear_chain::{SplitMix, mass_scaled_chain};
+
 fn frobenius(a: &Mat<f64>) -> f64 {
     let mut s = 0.0;
     for j in 0..a.ncols() {
@@ -58,77 +61,6 @@ fn check(label: &str, a: &Mat<f64>, method: TridiagonalMethod) -> Vec<f64> {
     lambda
 }
 
-/// splitmix64, uniform in [0, 1): the stream of `benches/eigen.rs`.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
-/// `A = M^-1/2 K M^-1/2` of `gear_chain(dof)` in `benches/eigen.rs` (same generator, same
-/// stream): 6-DOF bodies on bearings, coupled by shafts and helical meshes, one free
-/// torsional rigid-body mode; norm ~1e9, the case where faer's unscaled divide and
-/// conquer lost 5 to 10 digits.
-fn gear_chain(dof: usize) -> Mat<f64> {
-    let bodies = dof.div_ceil(6);
-    let slot = |b: usize, d: usize| 6 * b + [1, 2, 3, 4, 5, 0][d];
-    let mut rng = SplitMix(0x5EED);
-    let mut k = Mat::<f64>::zeros(6 * bodies, 6 * bodies);
-    let mut m = vec![0.0; 6 * bodies];
-    let helix = 0.35f64;
-    for b in 0..bodies {
-        let mass = 2.0 + 3.0 * rng.next();
-        let j_xy = 0.01 * (1.0 + rng.next());
-        let j_z = 0.02 * (1.0 + rng.next());
-        for (d, v) in [mass, mass, mass, j_xy, j_xy, j_z].into_iter().enumerate() {
-            m[slot(b, d)] = v;
-        }
-        let k_bearing = 1e7 * (1.0 + rng.next());
-        let k_tilt = 1e4 * (1.0 + rng.next());
-        for d in 0..5 {
-            let i = slot(b, d);
-            k[(i, i)] += if d < 3 { k_bearing } else { k_tilt };
-        }
-        if b + 1 == bodies {
-            break;
-        }
-        let k_shaft = 5e7 * (1.0 + rng.next());
-        let k_torsion = 5e4 * (1.0 + rng.next());
-        for d in 0..6 {
-            let s = if d < 3 { k_shaft } else { k_torsion };
-            let (i, j) = (slot(b, d), slot(b + 1, d));
-            k[(i, i)] += s;
-            k[(j, j)] += s;
-            k[(i, j)] -= s;
-            k[(j, i)] -= s;
-        }
-        let k_mesh = 2e8 * (1.0 + rng.next());
-        let angle = 2.0 * std::f64::consts::PI * rng.next();
-        let radius = 0.05 * (1.0 + rng.next());
-        let (sa, ca) = angle.sin_cos();
-        let (sh, ch) = helix.sin_cos();
-        let nv = [ch * ca, ch * sa, sh];
-        let c = [radius * ca * sh, radius * sa * sh, -radius * ch];
-        let v = [
-            nv[0], nv[1], nv[2], c[0], c[1], c[2], -nv[0], -nv[1], -nv[2], -c[0], -c[1], -c[2],
-        ];
-        let dofs: Vec<usize> = (0..12).map(|a| slot(b + a / 6, a % 6)).collect();
-        for (a, &va) in v.iter().enumerate() {
-            for (bb, &vb) in v.iter().enumerate() {
-                k[(dofs[a], dofs[bb])] += k_mesh * va * vb;
-            }
-        }
-    }
-    Mat::from_fn(dof, dof, |i, j| k[(i, j)] / (m[i] * m[j]).sqrt())
-}
-
 /// `A = M^-1/2 K M^-1/2` of a built model (lumped, diagonal M).
 fn mass_scaled(model: &geardyn::model::Model) -> Mat<f64> {
     let (k, m) = (assemble::stiffness(model), assemble::mass(model));
@@ -151,7 +83,7 @@ fn random_orthogonal(n: usize, seed: u64) -> Mat<f64> {
 #[test]
 fn gear_chains_300_to_800() {
     for n in [300, 450, 600, 800] {
-        let a = gear_chain(n);
+        let a = mass_scaled_chain(n);
         let dc = check(&format!("gear chain {n}"), &a, TridiagonalMethod::DivideAndConquer);
         if n == 300 {
             let qr = check(&format!("gear chain {n}"), &a, TridiagonalMethod::Qr);
@@ -166,7 +98,7 @@ fn gear_chains_300_to_800() {
 #[test]
 fn production_path_is_divide_and_conquer() {
     // symmetric_eigen is the default method: same bits as asking for it.
-    let a = gear_chain(300);
+    let a = mass_scaled_chain(300);
     let (l0, v0) = symmetric_eigen(a.as_ref()).unwrap();
     let (l1, v1) = symmetric_eigen_with(a.as_ref(), TridiagonalMethod::DivideAndConquer).unwrap();
     assert_eq!(l0, l1);
@@ -177,7 +109,7 @@ fn production_path_is_divide_and_conquer() {
 fn repeated_blocks_hidden_by_a_rotation() {
     // Q diag(B, B, B, B) Q^T: every eigenvalue of B exactly 4 times (up to the rounding of
     // the product), and a tridiagonal form that does not split cleanly.
-    let b = gear_chain(90);
+    let b = mass_scaled_chain(90);
     let copies = 4;
     let n = 90 * copies;
     let blocks = Mat::from_fn(n, n, |i, j| if i / 90 == j / 90 { b[(i % 90, j % 90)] } else { 0.0 });
@@ -295,7 +227,7 @@ fn gearboxes_unsplit_with_planet_multiplicities() {
 fn generalized_solve_with_full_mass_matrix() {
     // A non-diagonal M takes the Cholesky path: K Phi = M Phi L with Phi^T M Phi = I.
     let n = 200;
-    let k = gear_chain(n);
+    let k = mass_scaled_chain(n);
     let mut rng = SplitMix(99);
     let g = Mat::from_fn(n, n, |_, _| rng.next() - 0.5);
     let m = &g * g.transpose() + Mat::<f64>::identity(n, n) * faer::Scale(n as f64);

@@ -10,6 +10,7 @@ use geardyn::model::{Model, assemble};
 use geardyn::pipeline::{self, Study};
 use geardyn::scenario;
 
+pub mod gear_chain;
 pub mod one_dof;
 
 pub fn study_file(path: &str) -> Study {
