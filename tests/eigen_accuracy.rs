@@ -1,5 +1,6 @@
-//! Accuracy of the dense symmetric eigensolver `modal::solve::symmetric_eigen` (faer's
-//! tridiagonalization and divide and conquer on scaled unreduced blocks, see its doc):
+//! Accuracy of the dense symmetric eigensolver `modal::solve::symmetric_eigen` (the blocked
+//! two-thread tridiagonalization of `modal::tridiagonal` from n = 256, faer's divide and
+//! conquer on scaled unreduced blocks, see its doc):
 //! residual ||A V - V L||_F / ||A||_F and orthogonality ||V^T V - I||_F below 100 n eps on
 //! the benchmark's gear-chain matrices, on matrices with exact multiplicities (repeated
 //! blocks hidden by a random rotation, gearboxes with equally spaced planets, unsplit) and
