@@ -251,3 +251,30 @@ fn generalized_solve_with_full_mass_matrix() {
     eprintln!("full M: residual {res:.3} n eps, M-orthogonality {orth:.3} n eps");
     assert!(res < 100.0 && orth < 100.0, "{res} {orth}");
 }
+
+/// Degenerate inputs at sizes that take the blocked two-thread reduction: zero and identity
+/// matrices (every reflector trivial) are solved exactly; a NaN or an infinity is an error,
+/// not a hang or a panic.
+#[test]
+fn degenerate_and_nonfinite_matrices() {
+    for n in [256, 257, 300] {
+        let zero = Mat::<f64>::zeros(n, n);
+        let (lambda, v) = symmetric_eigen(zero.as_ref()).expect("zero matrix");
+        assert!(lambda.iter().all(|&l| l == 0.0), "n = {n}");
+        let (_, orthogonality) = quality(&zero, &lambda, &v);
+        assert!(orthogonality < 1.0, "n = {n}: {orthogonality}");
+        let identity = Mat::<f64>::from_fn(n, n, |i, j| if i == j { 1.0 } else { 0.0 });
+        let (lambda, v) = symmetric_eigen(identity.as_ref()).expect("identity");
+        assert!(lambda.iter().all(|&l| (l - 1.0).abs() < 1e-15), "n = {n}");
+        let (residual, orthogonality) = quality(&identity, &lambda, &v);
+        assert!(
+            residual < 1.0 && orthogonality < 1.0,
+            "n = {n}: {residual} {orthogonality}"
+        );
+        for bad in [f64::NAN, f64::INFINITY] {
+            let mut a = mass_scaled_chain(n);
+            a[(n / 2, n / 3)] = bad;
+            assert!(symmetric_eigen(a.as_ref()).is_err(), "n = {n}, {bad} accepted");
+        }
+    }
+}
