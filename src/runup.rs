@@ -374,7 +374,7 @@ fn track_channel(
                 );
                 continue;
             }
-            let track = track_order(&ctx.recorder.t, &cycles, &x, f64::from(l), &track_options)?;
+            let track = track_order(&ctx.recorder.t, &cycles, x, f64::from(l), &track_options)?;
             let speeds: Vec<f64> = track.t_s.iter().map(|&t| ctx.speed.speed(t)).collect();
             tracks.push((e_index, l, track, speeds));
         }
@@ -555,7 +555,7 @@ fn spectrogram_figure(
     let x = &ch.values;
     let window = (x.len() / 20).next_power_of_two().clamp(256, 8192).min(x.len());
     let s = spectrum::spectrogram(
-        &x,
+        x,
         rec.t.first().copied().unwrap_or(0.0),
         sample_rate_hz,
         window,

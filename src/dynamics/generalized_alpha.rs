@@ -210,8 +210,8 @@ impl<'a> Stepper<'a> {
         self.stats.force_evaluations += 1;
         let sys = self.sys;
         let mut acc = self.f_now.clone();
-        for i in 0..sys.n_modes() {
-            acc[i] -= sys.damping[i] * s.v[i] + sys.omega2[i] * s.y[i];
+        for (i, a) in acc.iter_mut().enumerate() {
+            *a -= sys.damping[i] * s.v[i] + sys.omega2[i] * s.y[i];
         }
         let dk: Vec<f64> = self
             .k_step

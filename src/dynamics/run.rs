@@ -637,10 +637,11 @@ pub fn output_body(model: &Model) -> usize {
         .stages
         .iter()
         .rev()
-        .find_map(|s| match &s.kind {
-            StageKind::Planetary(p) => Some(p.carrier),
-            StageKind::Bevel(b) => Some(b.wheel),
+        .map(|s| match &s.kind {
+            StageKind::Planetary(p) => p.carrier,
+            StageKind::Bevel(b) => b.wheel,
         })
+        .next()
         .unwrap_or_else(|| model.bodies.iter().position(|b| b.role == Role::Wheel).unwrap_or(0))
 }
 

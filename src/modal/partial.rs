@@ -470,6 +470,8 @@ fn power_iteration(op: &ShiftInvert, iters: usize) -> f64 {
     for _ in 0..iters {
         op.apply(y.as_mat_mut(), x.as_mat(), par, MemStack::new(&mut mem));
         estimate = y.norm_l2();
+        // Negated so that a NaN estimate stops too.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         if !(estimate > 0.0) {
             break;
         }

@@ -8,6 +8,7 @@
 //!   rotational-axial family, which the couplings join to the rest of the drive line;
 //! - harmonic 1 with the central bodies' translations and tilts: translational-tilting;
 //! - harmonics 2..N-2: planet modes, central bodies still.
+//!
 //! The transform is orthogonal, so each subspace gets an orthonormal basis. Whether K
 //! and M really are block-diagonal in it is checked, not assumed (see `super::analyze`).
 

@@ -295,6 +295,9 @@ struct MeshGeometry {
     hand: f64,
 }
 
+/// A mesh's line-of-action vector b, sparse: (DOF index, coefficient) pairs.
+type SparseVector = Vec<(usize, f64)>;
+
 /// Sun-planet and ring-planet deflection vectors of one planet.
 ///
 /// Sun mesh: the line of action is tangent to the sun base circle at angle
@@ -304,13 +307,7 @@ struct MeshGeometry {
 /// opposite axial component (the planet flank touching the ring has the other
 /// inclination). Deflection = (motion of the sun / ring contact point - motion of the
 /// planet contact point) . n; compression positive. Contact points lie in the mid plane.
-fn mesh_vectors(
-    b: &Builder,
-    sun: usize,
-    ring: usize,
-    planet: usize,
-    g: &MeshGeometry,
-) -> (Vec<(usize, f64)>, Vec<(usize, f64)>) {
+fn mesh_vectors(b: &Builder, sun: usize, ring: usize, planet: usize, g: &MeshGeometry) -> (SparseVector, SparseVector) {
     let (cb, sb) = (g.base_helix.cos(), g.base_helix.sin());
     let radius = |body: usize| b.bodies[body].rho_radius_m.unwrap_or(1.0);
     let one_mesh = |gear: usize, angle: f64, axial: f64, planet_side: f64| {
