@@ -385,6 +385,7 @@ fn parse_range(text: &str) -> Result<(usize, usize), String> {
 }
 
 fn main() -> ExitCode {
+    geardyn::single_threaded_faer_by_default();
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Modes(args)) => run_modes(args),

@@ -10,6 +10,7 @@ use geardyn::scenario;
 /// benchmark: `cargo bench` passes `--bench`; `cargo test --benches` does not, and divan
 /// then runs each benchmark once, as a test.
 pub fn main_with_summary(summary: fn()) {
+    geardyn::single_threaded_faer_by_default();
     divan::main();
     if std::env::args().any(|a| a == "--bench") {
         summary();
