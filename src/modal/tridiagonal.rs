@@ -290,38 +290,28 @@ impl Context {
                 if i > 0 {
                     let vcol = vw.mat(c + 1, i, m, 1);
                     let mut t1 = MatMut::from_raw_parts_mut(t.as_mut_ptr(), i, 1, 1, i as isize);
-                    matmul(
-                        t1.as_mut(),
-                        Accum::Replace,
-                        vw.mat(c + 1, nb, m, i).transpose(),
-                        vcol,
-                        1.0,
-                        Par::Seq,
-                    );
-                    matmul(
-                        vw.mat_mut(c + 1, nb + i, m, 1),
-                        Accum::Add,
-                        vw.mat(c + 1, 0, m, i),
-                        t1.as_ref(),
-                        -1.0,
-                        Par::Seq,
-                    );
-                    matmul(
-                        t1.as_mut(),
-                        Accum::Replace,
-                        vw.mat(c + 1, 0, m, i).transpose(),
-                        vcol,
-                        1.0,
-                        Par::Seq,
-                    );
-                    matmul(
-                        vw.mat_mut(c + 1, nb + i, m, 1),
-                        Accum::Add,
-                        vw.mat(c + 1, nb, m, i),
-                        t1.as_ref(),
-                        -1.0,
-                        Par::Seq,
-                    );
+                    // w -= L (R^T v) for the panel's first i columns of L and R, which start
+                    // at columns `l` and `r` of [V | W].
+                    let mut subtract = |l: usize, r: usize| {
+                        matmul(
+                            t1.as_mut(),
+                            Accum::Replace,
+                            vw.mat(c + 1, r, m, i).transpose(),
+                            vcol,
+                            1.0,
+                            Par::Seq,
+                        );
+                        matmul(
+                            vw.mat_mut(c + 1, nb + i, m, 1),
+                            Accum::Add,
+                            vw.mat(c + 1, l, m, i),
+                            t1.as_ref(),
+                            -1.0,
+                            Par::Seq,
+                        );
+                    };
+                    subtract(0, nb);
+                    subtract(nb, 0);
                 }
                 // w = tau_l (w - (tau_l / 2) (w^T v) v), tau_l = 1 / tau (dlatrd).
                 let vs = std::slice::from_raw_parts(v, m);
