@@ -584,17 +584,28 @@ unsafe fn symv_columns(a: *const f64, ld: usize, m: usize, j0: usize, j1: usize,
     }
     for j in j0..j1 {
         // SAFETY: the caller's.
-        unsafe {
-            let col = a.add(j * ld);
-            let vj = *v.add(j);
-            let mut acc = *col.add(j) * vj;
-            for i in j + 1..m {
-                let aij = *col.add(i);
-                acc += aij * *v.add(i);
-                *y.add(i) += aij * vj;
-            }
-            *y.add(j) += acc;
+        unsafe { symv_column(a, ld, m, j, v, y) };
+    }
+}
+
+/// One column j of [`symv_columns`], scalar: y_j += a_jj v_j + sum_{i>j} a_ij v_i and
+/// y_i += a_ij v_j below the diagonal.
+///
+/// # Safety
+/// As [`symv_columns`], with j < m.
+#[inline(always)]
+unsafe fn symv_column(a: *const f64, ld: usize, m: usize, j: usize, v: *const f64, y: *mut f64) {
+    // SAFETY: the caller's.
+    unsafe {
+        let col = a.add(j * ld);
+        let vj = *v.add(j);
+        let mut acc = *col.add(j) * vj;
+        for i in j + 1..m {
+            let aij = *col.add(i);
+            acc += aij * *v.add(i);
+            *y.add(i) += aij * vj;
         }
+        *y.add(j) += acc;
     }
 }
 
@@ -655,17 +666,7 @@ unsafe fn symv_columns_avx2(a: *const f64, ld: usize, m: usize, j0: usize, j1: u
     }
     while j < j1 {
         // SAFETY: the caller's.
-        unsafe {
-            let col = a.add(j * ld);
-            let vj = *v.add(j);
-            let mut acc = *col.add(j) * vj;
-            for i in j + 1..m {
-                let aij = *col.add(i);
-                acc += aij * *v.add(i);
-                *y.add(i) += aij * vj;
-            }
-            *y.add(j) += acc;
-        }
+        unsafe { symv_column(a, ld, m, j, v, y) };
         j += 1;
     }
 }
