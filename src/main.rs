@@ -878,10 +878,7 @@ fn run_runup(args: RunupArgs) -> Result<(), CliError> {
     };
     if log.is_some() {
         use geardyn::dynamics::{drive::SpeedProfile, run};
-        let top_rad_s = match &options.speed_table {
-            Some(table) => table.speed_range().1,
-            None => options.from_rpm.max(options.to_rpm) * std::f64::consts::PI / 30.0,
-        };
+        let top_rad_s = options.speed_range_rad_s().1;
         let top_mesh_hz = run::top_mesh_frequency_hz(&kinematics, &SpeedProfile::Constant { rad_s: top_rad_s }, 0.0);
         if let Some(w) = run::aliasing_warning(
             top_mesh_hz,

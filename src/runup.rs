@@ -58,6 +58,18 @@ pub struct RunupOptions {
 /// Defaults that run the reference gearbox in well under a second of wall time:
 /// 300 to 1500 rpm in 2 s (the bevel mesh sweeps 135-675 Hz through the bevel and coupled
 /// modes), rectangular mesh stiffness, 2 % modal damping, 4 kN m.
+impl RunupOptions {
+    /// Lowest and highest input speed of the sweep (rad/s). A speed table sweeps its own
+    /// range, which may go beyond its end points.
+    pub fn speed_range_rad_s(&self) -> (f64, f64) {
+        let (w0, w1) = (self.from_rpm * RAD_PER_RPM, self.to_rpm * RAD_PER_RPM);
+        match &self.speed_table {
+            Some(table) => table.speed_range(),
+            None => (w0.min(w1), w0.max(w1)),
+        }
+    }
+}
+
 impl Default for RunupOptions {
     fn default() -> Self {
         Self {
@@ -180,11 +192,7 @@ pub fn runup(study: &Study, options: &RunupOptions, observer: &mut dyn Observer)
     let (model, modal) = (&study.model, &study.modal);
     let kinematics = Kinematics::new(model, modal)?;
     let (w0, w1) = (options.from_rpm * RAD_PER_RPM, options.to_rpm * RAD_PER_RPM);
-    // A speed table sweeps its own range, which may go beyond its end points.
-    let (lo, hi) = match &options.speed_table {
-        Some(table) => table.speed_range(),
-        None => (w0.min(w1), w0.max(w1)),
-    };
+    let (lo, hi) = options.speed_range_rad_s();
     let crit = critical_speeds::critical_speeds(
         model,
         modal,
