@@ -598,9 +598,8 @@ fn run_modes(args: ModesArgs) -> Result<(), CliError> {
         out!("{}", report::render_sensitivity(model, modal, args.top));
     }
     if let Some(path) = &args.json {
-        let text = serde_json::to_string_pretty(&json::modal_json(model, modal))
-            .map_err(|e| CliError::Other(e.to_string()))?;
-        write_file(path, text)?;
+        geardyn::output::atomic::write_with(path, |out| json::write_modal_json(out, model, modal))
+            .map_err(|e| other(format!("cannot write {}: {e}", path.display())))?;
         outln!("\nwrote {}", path.display());
     }
     if let (Some(mode), Some(path)) = (args.animate, &args.out) {

@@ -143,6 +143,18 @@ pub fn write(path: &Path, bytes: impl AsRef<[u8]>) -> io::Result<()> {
     Ok(())
 }
 
+/// [`write`] for data produced piece by piece: `produce` writes into a buffered writer on
+/// the temporary file (no copy of the whole file in memory), which becomes `path` once
+/// `produce` has succeeded and the data is on disk. On an error the target stays as it was.
+pub fn write_with(path: &Path, produce: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
+    let (target, file) = Target::create(path)?;
+    let mut out = io::BufWriter::with_capacity(1 << 20, file);
+    produce(&mut out)?;
+    let file = out.into_inner().map_err(|e| e.into_error())?;
+    target.commit(Some(&file))?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

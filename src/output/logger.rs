@@ -56,7 +56,12 @@ impl Provenance {
         Self {
             scenario_file: loaded.source.file.display().to_string(),
             scenario_text: loaded.source.text.clone(),
-            modal_json: serde_json::to_string_pretty(&super::json::modal_json(model, modal)).unwrap_or_default(),
+            modal_json: {
+                // The very bytes `geardyn modes --json` writes.
+                let mut text = Vec::new();
+                super::json::write_modal_json(&mut text, model, modal)
+                    .map_or_else(|_| String::new(), |()| String::from_utf8(text).unwrap_or_default())
+            },
             command_line,
         }
     }
