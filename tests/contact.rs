@@ -12,6 +12,7 @@ use geardyn::dynamics::explicit::{Method, Segmented};
 use geardyn::dynamics::generalized_alpha::State;
 use geardyn::dynamics::kinematics::Kinematics;
 use geardyn::dynamics::mesh_stiffness::Shape;
+use geardyn::dynamics::propagator::Propagator;
 use geardyn::dynamics::record::Recorder;
 use geardyn::dynamics::run::{self, Integrator, RunError, RunSettings};
 use geardyn::pipeline::{self, Study};
@@ -109,6 +110,101 @@ fn free_oscillation_has_the_closed_form_period() {
         let ve = w * (amplitude * amplitude - xs * xs).sqrt();
         assert!((tracker.max_impact_velocity_m_s[0] - ve).abs() < 1e-9 * ve);
     }
+}
+
+/// The exact propagator with the contact law on the one-DOF oscillator of
+/// [`closed_form_period`], sampled every `sample_s` up to `t_end`: the tracker at the end.
+fn exact_contact_run(k: f64, f: f64, backlash: f64, y0: f64, sample_s: f64, t_end: f64) -> contact::ContactTracker {
+    let sys = one_dof::system(k, 0.0);
+    let d = one_dof::constant_force_drive(k, Shape::Constant, 1.0, f);
+    let law = ContactLaw {
+        backlash_m: vec![backlash],
+        orientation: vec![1.0],
+    };
+    let mut p = Propagator::with_contact(&sys, &d, &[f], &[y0], &[0.0], sample_s, law);
+    let mut s = start(y0, 0.0);
+    let n = (t_end / sample_s).ceil() as usize;
+    for i in 1..=n {
+        p.advance_to(&d, &mut s, (i as f64 * sample_s).min(t_end), 1e-12 * sample_s)
+            .unwrap();
+    }
+    p.contact().unwrap().clone()
+}
+
+/// The exact engine locates contact events on its own solution: the free piecewise-linear
+/// oscillator's closed-form period to 1e-12 relative and its first separation to 1e-14 s,
+/// with a preload and without, sampled only 2.7 times per period (the events lie between
+/// samples).
+#[test]
+fn exact_engine_has_the_closed_form_period() {
+    let w = 2.0 * PI * 100.0;
+    let k = w * w;
+    let backlash = 5.0;
+    for (xs, amplitude) in [(1.0, 5.0), (0.0, 2.0)] {
+        let f = k * xs;
+        let period = closed_form_period(k, f, backlash, amplitude);
+        let tracker = exact_contact_run(k, f, backlash, xs + amplitude, period / 2.7, 20.5 * period);
+        let separations: Vec<f64> = tracker
+            .events
+            .iter()
+            .filter(|e| e.from == Flank::Drive && e.to == Flank::Gap)
+            .map(|e| e.t_s)
+            .collect();
+        assert_eq!(separations.len(), 21);
+        assert_eq!(tracker.impacts[0], 41, "two impacts per cycle");
+        let measured = (separations[20] - separations[0]) / 20.0;
+        let relative = (measured - period).abs() / period;
+        eprintln!("exact, x_s {xs:e}: period {period:.15e} s, relative error {relative:.2e}");
+        assert!(relative < 1e-12, "period {measured} vs {period}: {relative:e}");
+        let first = (0.5 * PI + (xs / amplitude).asin()) / w;
+        assert!((separations[0] - first).abs() < 1e-14, "{} vs {first}", separations[0]);
+        let ve = w * (amplitude * amplitude - xs * xs).sqrt();
+        assert!((tracker.max_impact_velocity_m_s[0] - ve).abs() < 1e-10 * ve);
+    }
+}
+
+/// A grazing contact loss, both of whose crossings lie inside one sample step, is found:
+/// the preloaded oscillator swings 1e-8 of its preload below the drive flank's edge, so it
+/// flies for 4.5e-7 s (a parabola under the preload, 2 v_e / F), 1 / 4600 of the sample
+/// step, between samples, once per period T = T_d + 2 v_e / F (derived as in [`closed_form_period`]); the
+/// period to 1e-9 and one separation and one impact per period.
+#[test]
+fn exact_engine_finds_a_grazing_contact_loss_inside_a_step() {
+    let w = 2.0 * PI * 100.0;
+    let k = w * w;
+    let (xs, amplitude) = (1.0, 1.0 + 1e-8);
+    let f = k * xs;
+    let ve = w * (amplitude * amplitude - xs * xs).sqrt();
+    let flight = 2.0 * ve / f;
+    let period = 2.0 * (PI - (xs / amplitude).acos()) / w + flight;
+    // 6.497 samples per period: every dip at least a fifth of a step from a sample.
+    let sample = period / 6.497;
+    assert!(flight < sample / 2000.0);
+    // No sample lands in a flight (the dips are at T_d / 2 + n T): only the step test sees them.
+    let half_drive = 0.5 * (period - flight);
+    for n in 0..11 {
+        let dip = half_drive + n as f64 * period;
+        let nearest = (dip / sample).round() * sample;
+        assert!(
+            (dip - nearest).abs() > 100.0 * flight,
+            "a sample at {nearest} s, near the dip at {dip} s"
+        );
+    }
+    let tracker = exact_contact_run(k, f, 1.0, xs + amplitude, sample, 10.75 * period);
+    let separations: Vec<f64> = tracker
+        .events
+        .iter()
+        .filter(|e| e.from == Flank::Drive && e.to == Flank::Gap)
+        .map(|e| e.t_s)
+        .collect();
+    assert_eq!(separations.len(), 11, "{:?}", tracker.events);
+    assert_eq!(tracker.impacts[0], 11);
+    let measured = (separations[10] - separations[0]) / 10.0;
+    let relative = (measured - period).abs() / period;
+    let in_gap = tracker.gap_s[0] / 11.0;
+    eprintln!("grazing: flight {flight:.3e} s (timed {in_gap:.3e} s), period relative error {relative:.2e}");
+    assert!(relative < 1e-9, "{measured} vs {period}");
+    assert!((in_gap - flight).abs() < 1e-3 * flight, "{in_gap} vs {flight}");
 }
 
 /// With a large load and a small excitation the teeth never separate: the nonlinear run
@@ -340,12 +436,42 @@ fn simulate(study: &Study, k: &Kinematics, settings: &RunSettings) -> (run::RunS
     (summary, recorder)
 }
 
+/// The largest energy-balance residual |E(t) - E(0) - (input - dissipated + parametric)|
+/// of a recorded run, and the largest of those terms (J).
+fn energy_residual(recorded: &Recorder) -> (f64, f64) {
+    let (mut residual, mut largest) = (0.0f64, 0.0f64);
+    let e0 = recorded.kinetic_j[0] + recorded.strain_j[0];
+    for i in 0..recorded.t.len() {
+        let w = recorded.work[i].unwrap();
+        let change = recorded.kinetic_j[i] + recorded.strain_j[i] - e0;
+        residual = residual.max((change - (w.input_j - w.dissipated_j + w.parametric_j)).abs());
+        largest = [change, w.input_j, w.dissipated_j, w.parametric_j]
+            .iter()
+            .fold(largest, |a, x| a.max(x.abs()));
+    }
+    (residual, largest)
+}
+
+/// The largest difference of two runs' mesh forces over all samples and meshes, relative
+/// to the largest force of the first.
+fn worst_force_difference(a: &Recorder, b: &Recorder) -> f64 {
+    assert_eq!(a.t.len(), b.t.len());
+    let peak = a.mesh_force_n.iter().flatten().fold(0.0f64, |p, f| p.max(f.abs()));
+    a.mesh_force_n
+        .iter()
+        .flatten()
+        .zip(b.mesh_force_n.iter().flatten())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+        / peak
+}
+
 /// The reference at 870 rpm (a critical speed of the bevel mesh) with 4000 N m, 0.2 s.
 /// Linear law: the bevel mesh's total force is negative in a share of the samples that the
 /// recorded forces confirm, and the console warning names it. Nonlinear law with 200 um of
-/// bevel backlash: the bevel teeth separate and strike again, the bevel force is never
-/// negative (the flight does not reach the back flank), and the energy balance closes to
-/// the engine's tolerance (as for the linear law, tests/energy_balance.rs).
+/// bevel backlash, on the default exact engine: the bevel teeth separate and strike again,
+/// the bevel force is never negative (the flight does not reach the back flank), and the
+/// energy balance closes to 1e-10 of its largest term through every impact.
 #[test]
 fn reference_at_870_rpm_separates_with_contact_and_pulls_without() {
     let (mut study, k) = reference_with_bevel_backlash(2e-4);
@@ -380,8 +506,12 @@ fn reference_at_870_rpm_separates_with_contact_and_pulls_without() {
 
     study.loaded.scenario.options.contact = ContactModel::Nonlinear;
     let (nonlinear, recorded) = simulate(&study, &k, &settings);
-    assert_eq!(nonlinear.integrator, run::CONTACT_FALLBACK);
-    assert!(nonlinear.fallback.as_deref().unwrap().contains("contact events"));
+    assert_eq!(
+        nonlinear.integrator,
+        Integrator::Exact,
+        "the exact engine handles contact"
+    );
+    assert_eq!(nonlinear.fallback, None);
     let m = &nonlinear.contact.meshes[bevel];
     eprintln!("nonlinear: {m:?}");
     assert!(m.contact_loss_share.unwrap() > 0.05, "{m:?}");
@@ -397,21 +527,48 @@ fn reference_at_870_rpm_separates_with_contact_and_pulls_without() {
         "sampled {lost} vs timed {m:?}"
     );
     // The energy balance E(t) - E(0) = input - dissipated + parametric.
-    let (mut residual, mut largest) = (0.0f64, 0.0f64);
-    let e0 = recorded.kinetic_j[0] + recorded.strain_j[0];
-    for i in 0..recorded.t.len() {
-        let w = recorded.work[i].unwrap();
-        let change = recorded.kinetic_j[i] + recorded.strain_j[i] - e0;
-        residual = residual.max((change - (w.input_j - w.dissipated_j + w.parametric_j)).abs());
-        largest = [change, w.input_j, w.dissipated_j, w.parametric_j]
-            .iter()
-            .fold(largest, |a, x| a.max(x.abs()));
-    }
+    let (residual, largest) = energy_residual(&recorded);
     eprintln!(
-        "nonlinear energy balance: residual {:.2e} of {largest:.3e} J",
+        "nonlinear energy balance (exact): residual {:.2e} of {largest:.3e} J",
         residual / largest
     );
-    assert!(residual < 1e-7 * largest, "{residual:e} of {largest:e}");
+    assert!(residual < 1e-10 * largest, "{residual:e} of {largest:e}");
+}
+
+/// All engines with contact events agree on the reference at 870 rpm with contact loss
+/// (200 um of bevel backlash, 0.1 s): the exact propagator, dop853 at rtol 1e-10 and
+/// dopri5 at rtol 1e-8, sample by sample on every mesh force, each within what its
+/// tolerance predicts (measured: dop853 1.4e-9, dopri5 8e-8 of the largest force), with the
+/// same impacts on every mesh and impact velocities to 1e-6. The energy balance of the
+/// explicit engines closes to their quadrature's tolerance.
+#[test]
+fn all_engines_agree_at_870_rpm_with_contact_loss() {
+    let (mut study, k) = reference_with_bevel_backlash(2e-4);
+    study.loaded.scenario.options.contact = ContactModel::Nonlinear;
+    let at = |integrator| RunSettings {
+        integrator,
+        ..RunSettings::steady(870.0 * PI / 30.0, 0.1)
+    };
+    let (exact, exact_r) = simulate(&study, &k, &at(Integrator::Exact));
+    assert_eq!(exact.integrator, Integrator::Exact);
+    assert!(exact.contact.meshes[0].impacts.unwrap() > 5);
+    for (integrator, tolerance) in [
+        (Integrator::Dop853 { rtol: 1e-10 }, 2e-8),
+        (Integrator::Dopri5 { rtol: 1e-8 }, 1e-6),
+    ] {
+        let (other, other_r) = simulate(&study, &k, &at(integrator));
+        assert_eq!(other.integrator, integrator);
+        let worst = worst_force_difference(&exact_r, &other_r);
+        eprintln!("{integrator:?}: mesh forces within {worst:.2e} of the largest");
+        assert!(worst < tolerance, "{integrator:?}: {worst:e}");
+        for (a, b) in exact.contact.meshes.iter().zip(&other.contact.meshes) {
+            assert_eq!(a.impacts, b.impacts, "{}", a.name);
+            let (va, vb) = (a.max_impact_velocity_m_s.unwrap(), b.max_impact_velocity_m_s.unwrap());
+            assert!((va - vb).abs() <= 1e-6 * va.max(1e-9), "{}: {va} vs {vb}", a.name);
+        }
+        let (residual, largest) = energy_residual(&other_r);
+        assert!(residual < 1e-6 * largest, "{integrator:?}: {residual:e} of {largest:e}");
+    }
 }
 
 /// The energy balance closes through impacts on the one-DOF oscillator with mesh damping

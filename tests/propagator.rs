@@ -44,7 +44,7 @@ fn exact_samples(sys: &ModalSystem, d: &MeshDrive, f: f64, y0: f64, dt: f64, t_e
     let n = (t_end / dt).round() as usize;
     (1..=n)
         .map(|i| {
-            p.advance_to(d, &mut s, i as f64 * dt, 1e-9 * dt);
+            p.advance_to(d, &mut s, i as f64 * dt, 1e-9 * dt).unwrap();
             (s.t, s.y[0], s.v[0])
         })
         .collect()

@@ -120,6 +120,10 @@ pub struct Stats {
     pub cache_flushes: usize,
     /// Exact propagator: modes reachable from the start state and the force (integrated).
     pub reachable_modes: usize,
+    /// Exact propagator with contact: steps not proved free of events (searched on the
+    /// Taylor polynomial), and the contact events found.
+    pub event_searches: usize,
+    pub contact_events: usize,
 }
 
 /// Workspace and method for one integration.

@@ -50,6 +50,24 @@
 //! and says so. Many independent stages with incommensurate mesh frequencies meet many
 //! configurations that seldom recur: still exact, but slower (each new one is built).
 //!
+//! **Tooth contact** ([`Propagator::with_contact`]; derived here). With the nonlinear law
+//! ([`super::contact`]) a configuration is the stiffness level *and* the contact state
+//! (drive, gap, back) of every mesh: between events the equations stay linear with
+//! constant coefficients, K_c = Lambda + B diag(kappa_m - k_m,mean) B^T with kappa_m = k_m
+//! on a flank and 0 in the backlash, mesh damping only on a flank, and the back flank's
+//! potential 1/2 k (o delta + B)^2 adding the constant force -k o B b_m. A mesh out of
+//! contact can leave a part of the gearbox free (K_c singular), so every configuration is
+//! integrated in the affine form x' = A_c x + g_c (no static deflection needed): the
+//! Taylor series of the augmented system, and the cached step x <- Phi x + w with
+//! w = int_0^h exp(A_c s) g_c ds. Steps are cut to rho h <= 2 and each is proved free of
+//! events or searched on the solution's Taylor polynomial ([`super::exact_events`]); an
+//! event ends the configuration at the crossing, to 1e-15 s. Meshes whose deflections
+//! are equal on the reachable modes (in-phase planets) switch together: the reachable
+//! subspace is computed for such lockstep groups and refined until every group's members
+//! have equal columns there. Work: a contact switch does none (the potential is
+//! continuous in the deflection), a stiffness jump adds (k+ - k-) V / k, and the
+//! dissipation is input + parametric - (E - E_0) from the run loop's E.
+//!
 //! **Work accounting** ([`Propagator::work`]; derived here, on the integrated coordinates:
 //! the unreachable modes are zero, and so is their share of the force). With E the run
 //! loop's energy 1/2 v^T v + 1/2 y^T K_c y:
@@ -80,7 +98,9 @@
 
 use std::collections::HashMap;
 
+use super::contact::{self, Boundary, ContactLaw, ContactTracker, Flank};
 use super::drive::{MeshDrive, SpeedProfile};
+use super::exact_events;
 use super::generalized_alpha::{State, Stats, Work, solve_small};
 use super::mesh_stiffness::Shape;
 use super::system::{ModalSystem, dot, matvec_columns};
@@ -139,25 +159,58 @@ pub fn unsupported(drive: &MeshDrive) -> Option<String> {
     None
 }
 
-/// One contact configuration: the reduced stiffness, its static deflection, a norm bound
-/// and, once used enough, the propagator of the sample step.
+/// One configuration: the mesh stiffness levels and contact states, the reduced matrices,
+/// a norm bound and, once used enough, the propagator of the cached step.
 struct Config {
-    /// The mesh stiffnesses (N/m) of the configuration.
+    /// The mesh stiffness levels (N/m) of the configuration (the law's k(t), in or out of
+    /// contact: what a sample reports).
     stiffness: Vec<f64>,
     /// K_c on the reachable modes, column-major with `ld` rows (padding rows zero).
     k: Vec<f64>,
+    /// The constant force g_c on the reachable modes, padded to `ld`.
+    force: Vec<f64>,
+    /// The mesh damping B diag(c_m) B^T of the meshes in contact, column-major, if any.
+    mesh_damping: Option<Vec<f64>>,
+    /// The linear law's static deflection (K_c is then positive definite), for the work
+    /// accounting by deviations (module doc).
+    statics: Option<Statics>,
+    /// rho >= ||A_c|| in the energy (semi)norm of the configuration.
+    rho: f64,
+    /// Times the configuration was entered.
+    visits: usize,
+    /// exp(A_c h) for the cached step on [y; v] (each padded to `ld`), column-major, and
+    /// the step's forced response w = int_0^h exp(A_c s) g_c ds.
+    step: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+/// K_c^-1 g_c of a configuration of the linear law.
+struct Statics {
     /// K_c^-1 f, padded to `ld`.
     y_static: Vec<f64>,
     /// Its mesh deflections b_m^T K_c^-1 f, and f . K_c^-1 f.
     static_deflection: Vec<f64>,
     static_work_j: f64,
-    /// rho >= ||A_c|| in the energy norm of the configuration.
-    rho: f64,
-    /// Times the configuration was entered.
-    visits: usize,
-    /// exp(A_c h) for the sample step on [y; v] (each padded to `ld`), column-major.
-    step: Option<Vec<f64>>,
 }
+
+/// The nonlinear contact law on the integrated coordinates (module doc).
+struct ExactContact {
+    tracker: ContactTracker,
+    /// Meshes that switch together (equal columns on the reachable modes, equal laws).
+    groups: Vec<Vec<usize>>,
+    /// |b_m| on the reachable modes.
+    b_norm: Vec<f64>,
+    /// ||x'||_H at the current configuration's entry: bounds it for the whole interval.
+    z_norm: f64,
+    /// The energy E (the run loop's definition) at the first advance.
+    energy0_j: Option<f64>,
+    /// Events in a row at one instant, and the last event's time.
+    chatter: usize,
+    last_event_s: f64,
+}
+
+/// Events at one instant after which the run stops (a grazing contact that cannot be
+/// resolved in double precision).
+const MAX_CHATTER: usize = 16;
 
 /// The exact engine.
 pub struct Propagator<'a> {
@@ -172,9 +225,8 @@ pub struct Propagator<'a> {
     /// Mesh columns of B on the reachable modes.
     b: Vec<Vec<f64>>,
     force: Vec<f64>,
-    /// Mesh damping B diag(c_m) B^T on the reachable modes (column-major, padded), if any.
-    mesh_damping: Option<Vec<f64>>,
-    /// The sample interval whose propagator is cached.
+    /// The interval whose propagator is cached: the sample step, or with contact the
+    /// sample step cut so that rho h <= 2 (set with the first configuration).
     cache_step: f64,
     configs: Vec<Config>,
     index: HashMap<Vec<u64>, usize>,
@@ -187,6 +239,9 @@ pub struct Propagator<'a> {
     x: Vec<f64>,
     term: Vec<f64>,
     next: Vec<f64>,
+    /// Contact: the state at the start of a step, and the Taylor terms of a search.
+    start: Vec<f64>,
+    jet: Vec<f64>,
     pub stats: Stats,
     /// Work accounting (module doc): f . y at the first advance.
     origin: Option<f64>,
@@ -201,6 +256,9 @@ pub struct Propagator<'a> {
     k_left: Vec<f64>,
     /// Mesh deflections b_m^T y at a switch (workspace).
     deflection: Vec<f64>,
+    contact: Option<ExactContact>,
+    /// The sample step the propagator was built for.
+    sample_step: f64,
 }
 
 impl<'a> Propagator<'a> {
@@ -214,7 +272,47 @@ impl<'a> Propagator<'a> {
         v0: &[f64],
         sample_step: f64,
     ) -> Self {
-        let active = reachable_modes(sys, drive, &[force, y0, v0]);
+        let active = reachable_modes(sys, &stiffness_groups(sys, drive), &[force, y0, v0]);
+        Self::on(sys, active, force, sample_step, None)
+    }
+
+    /// The same with the nonlinear contact law ([`super::contact`], module doc): every
+    /// crossing of d_m = 0 and d_m = -B_m is an event, located on the solution, after
+    /// which the integration goes on in the new contact state.
+    pub fn with_contact(
+        sys: &'a ModalSystem,
+        drive: &MeshDrive,
+        force: &[f64],
+        y0: &[f64],
+        v0: &[f64],
+        sample_step: f64,
+        law: ContactLaw,
+    ) -> Self {
+        let (active, groups) = lockstep_groups(sys, drive, &law, &[force, y0, v0]);
+        let contact = ExactContact {
+            tracker: ContactTracker::new(law),
+            groups,
+            b_norm: Vec::new(),
+            z_norm: 0.0,
+            energy0_j: None,
+            chatter: 0,
+            last_event_s: f64::NEG_INFINITY,
+        };
+        let mut p = Self::on(sys, active, force, sample_step, Some(contact));
+        let norms = p.b.iter().map(|c| dot(c, c).sqrt()).collect();
+        if let Some(c) = p.contact.as_mut() {
+            c.b_norm = norms;
+        }
+        p
+    }
+
+    fn on(
+        sys: &'a ModalSystem,
+        active: Vec<usize>,
+        force: &[f64],
+        sample_step: f64,
+        contact: Option<ExactContact>,
+    ) -> Self {
         let r = active.len();
         let ld = r.div_ceil(8) * 8;
         let padded =
@@ -224,13 +322,6 @@ impl<'a> Propagator<'a> {
             .iter()
             .map(|c| active.iter().map(|&i| c[i]).collect())
             .collect();
-        let mesh_damping = sys.mesh_damping.iter().any(|&c| c != 0.0).then(|| {
-            let mut c = vec![0.0; ld * ld];
-            for (column, &cm) in b.iter().zip(&sys.mesh_damping) {
-                rank_one_update(&mut c, ld, column, cm);
-            }
-            c
-        });
         Self {
             sys,
             ld,
@@ -238,7 +329,6 @@ impl<'a> Propagator<'a> {
             omega: active.iter().map(|&i| sys.omega2[i].sqrt()).collect(),
             damping: padded(&|c| sys.damping[active[c]]),
             b,
-            mesh_damping,
             cache_step: sample_step,
             configs: Vec::new(),
             index: HashMap::new(),
@@ -249,6 +339,8 @@ impl<'a> Propagator<'a> {
             x: vec![0.0; 2 * ld],
             term: vec![0.0; 2 * ld],
             next: vec![0.0; 2 * ld],
+            start: vec![0.0; 2 * ld],
+            jet: Vec::new(),
             stats: Stats {
                 reachable_modes: r,
                 ..Stats::default()
@@ -261,7 +353,14 @@ impl<'a> Propagator<'a> {
             parametric_j: 0.0,
             k_left: vec![0.0; sys.n_meshes()],
             deflection: Vec::with_capacity(sys.n_meshes()),
+            contact,
+            sample_step,
         }
+    }
+
+    /// The contact states and statistics so far (with the contact law).
+    pub fn contact(&self) -> Option<&ContactTracker> {
+        self.contact.as_ref().map(|c| &c.tracker)
     }
 
     /// Work done on the integrated (reachable) coordinates since the first
@@ -271,13 +370,27 @@ impl<'a> Propagator<'a> {
     ///
     /// `energy_j` is the run loop's E = 1/2 v^T v + 1/2 y^T K_c y of the current state, so
     /// that the open interval's E_c(u) = E - f . y + 1/2 f . x_c costs one dot product
-    /// (module doc; the cancellation near the static deflection is round-off of E).
+    /// (module doc; the cancellation near the static deflection is round-off of E). With
+    /// the contact law, E is the law's (with V per mesh) and the dissipation is the
+    /// balance input + parametric - (E - E_0).
     pub fn work(&self, energy_j: f64) -> Work {
         let r = self.active.len();
         let force_y = dot(&self.force, &self.x[..r]);
         let input_j = self.origin.map_or(0.0, |f_y0| force_y - f_y0);
+        if let Some(contact) = &self.contact {
+            let change = contact.energy0_j.map_or(0.0, |e0| energy_j - e0);
+            return Work {
+                input_j,
+                dissipated_j: input_j + self.parametric_j - change,
+                parametric_j: self.parametric_j,
+            };
+        }
         let open = self.last.map_or(0.0, |c| {
-            self.entry_energy_j - (energy_j - force_y + 0.5 * self.configs[c].static_work_j)
+            let statics = self.configs[c]
+                .statics
+                .as_ref()
+                .expect("the linear law's configurations");
+            self.entry_energy_j - (energy_j - force_y + 0.5 * statics.static_work_j)
         });
         Work {
             input_j,
@@ -290,14 +403,15 @@ impl<'a> Propagator<'a> {
     /// from configuration c's static deflection, with u_y^T K_c u_y = sum_i w_i^2 u_i^2 +
     /// sum_m (k_m - k_m,mean) (b_m^T u_y)^2 (K_c's definition, [`Propagator::build`]).
     /// `deflection`: b_m^T y of the current state, per mesh (shared by the two
-    /// configurations of a switch).
+    /// configurations of a switch). The linear law only.
     fn deviation_energy(&self, c: usize, deflection: &[f64]) -> f64 {
         // Called twice at every switch: r products and one term per mesh.
         let (r, ld) = (self.active.len(), self.ld);
         let config = &self.configs[c];
+        let statics = config.statics.as_ref().expect("the linear law's configurations");
         let (y, v) = (&self.x[..r], &self.x[ld..ld + r]);
         let mut twice = dot(v, v);
-        for ((w, y), y_static) in self.omega.iter().zip(y).zip(&config.y_static) {
+        for ((w, y), y_static) in self.omega.iter().zip(y).zip(&statics.y_static) {
             let u = y - y_static;
             twice += w * w * u * u;
         }
@@ -305,12 +419,29 @@ impl<'a> Propagator<'a> {
             .iter()
             .zip(&config.stiffness)
             .zip(&self.sys.mesh_mean)
-            .zip(&config.static_deflection)
+            .zip(&statics.static_deflection)
         {
             let u = d - static_d;
             twice += (k - mean) * u * u;
         }
         0.5 * twice
+    }
+
+    /// E of the current state under the contact law (the run loop's definition, on the
+    /// integrated modes): 1/2 v.v + 1/2 sum w_i^2 y_i^2 - 1/2 sum k_mean delta^2 +
+    /// sum k_m V_m / k_m, at stiffness levels `k`.
+    fn contact_energy(&self, law: &ContactLaw, k: &[f64]) -> f64 {
+        let (r, ld) = (self.active.len(), self.ld);
+        let (y, v) = (&self.x[..r], &self.x[ld..ld + r]);
+        let mut e = 0.5 * dot(v, v);
+        e += 0.5 * self.omega.iter().zip(y).map(|(w, y)| w * w * y * y).sum::<f64>();
+        for (m, column) in self.b.iter().enumerate() {
+            let delta = dot(column, y);
+            let d = law.orientation[m] * delta;
+            e += k[m] * contact::strain_per_stiffness(d, law.backlash_m[m])
+                - 0.5 * self.sys.mesh_mean[m] * delta * delta;
+        }
+        e
     }
 
     /// Enters configuration c at time `t`: closes the interval of the one left (its
@@ -323,22 +454,58 @@ impl<'a> Propagator<'a> {
         let mut deflection = std::mem::take(&mut self.deflection);
         deflection.clear();
         deflection.extend(self.b.iter().map(|column| dot(column, &self.x[..r])));
+        let linear = self.contact.is_none();
         match self.last {
             Some(last) => {
-                self.dissipated_j += self.entry_energy_j - self.deviation_energy(last, &deflection);
+                if linear {
+                    self.dissipated_j += self.entry_energy_j - self.deviation_energy(last, &deflection);
+                }
                 self.k_left.copy_from_slice(&self.configs[last].stiffness);
             }
             None => drive.mesh_stiffness(t, &mut self.k_left),
         }
         // May empty the cache: `last` is not used again before it is replaced.
         let c = self.config_at(drive, probe);
-        for ((&d, &k), &k_left) in deflection.iter().zip(&self.configs[c].stiffness).zip(&self.k_left) {
-            self.parametric_j += 0.5 * (k - k_left) * d * d;
+        let law = self.contact.as_ref().map(|c| &c.tracker.law);
+        for (m, ((&d, &k), &k_left)) in deflection
+            .iter()
+            .zip(&self.configs[c].stiffness)
+            .zip(&self.k_left)
+            .enumerate()
+        {
+            // (k+ - k-) V / k at fixed displacement: 1/2 (k+ - k-) delta^2 for the linear law.
+            self.parametric_j += match law {
+                Some(law) => (k - k_left) * contact::strain_per_stiffness(law.orientation[m] * d, law.backlash_m[m]),
+                None => 0.5 * (k - k_left) * d * d,
+            };
         }
-        self.entry_energy_j = self.deviation_energy(c, &deflection);
+        if linear {
+            self.entry_energy_j = self.deviation_energy(c, &deflection);
+        } else {
+            let z = self.velocity_norm(c);
+            if let Some(contact) = self.contact.as_mut() {
+                contact.z_norm = z;
+            }
+        }
         self.deflection = deflection;
         self.last = Some(c);
         c
+    }
+
+    /// ||x'||_H = sqrt(v^T K_c v + a^T a), a = g_c - K_c y - C_c v, of the current state
+    /// in configuration c: it bounds the event functions' derivatives for as long as the
+    /// configuration lasts ([`super::exact_events`]).
+    fn velocity_norm(&mut self, c: usize) -> f64 {
+        let ld = self.ld;
+        self.term.copy_from_slice(&self.x);
+        self.apply(c, 1.0);
+        // term = A_c x = [v; -K_c y - C_c v]; the acceleration adds g_c.
+        let config = &self.configs[c];
+        let (v, a) = self.term.split_at_mut(ld);
+        a.iter_mut().zip(&config.force).for_each(|(a, g)| *a += g);
+        let mut kv = vec![0.0; ld];
+        matvec_columns(&config.k, &v[..self.active.len()], &mut kv);
+        (dot(v, &kv).max(0.0) + dot(a, a)).sqrt()
     }
 
     /// The mesh stiffnesses the last interval was integrated with (`None` before the
@@ -355,14 +522,22 @@ impl<'a> Propagator<'a> {
     /// Advances `s` to `until` (times within `eps` are the same instant). Modes outside
     /// the reachable subspace are set to zero (they hold less than [`REACH_TOLERANCE`] of
     /// the start state and are never excited); `s.a` is not updated.
-    pub fn advance_to(&mut self, drive: &MeshDrive, s: &mut State, until: f64, eps: f64) {
-        self.advance_or_stop(drive, s, until, eps, &|| false);
+    pub fn advance_to(&mut self, drive: &MeshDrive, s: &mut State, until: f64, eps: f64) -> Result<(), String> {
+        self.advance_or_stop(drive, s, until, eps, &|| false)
     }
 
     /// [`Propagator::advance_to`], ending early, at a switch, when `stop` returns true
     /// (asked once per interval between switches): a stop request is seen within one
-    /// interval's wall time however far apart the samples are.
-    pub fn advance_or_stop(&mut self, drive: &MeshDrive, s: &mut State, until: f64, eps: f64, stop: &dyn Fn() -> bool) {
+    /// interval's wall time however far apart the samples are. An error (with the contact
+    /// law only) when a contact cannot be resolved: the state is that at the error's time.
+    pub fn advance_or_stop(
+        &mut self,
+        drive: &MeshDrive,
+        s: &mut State,
+        until: f64,
+        eps: f64,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<(), String> {
         let ld = self.ld;
         for (c, &i) in self.active.iter().enumerate() {
             self.x[c] = s.y[i];
@@ -370,7 +545,9 @@ impl<'a> Propagator<'a> {
         }
         if self.origin.is_none() {
             self.origin = Some(dot(&self.force, &self.x[..self.active.len()]));
+            self.start_contact(drive, s.t);
         }
+        let mut result = Ok(());
         while s.t + eps < until && !stop() {
             let event = self.next_event(drive, s.t, eps);
             let config = match self.current {
@@ -388,14 +565,201 @@ impl<'a> Propagator<'a> {
                 }
             };
             let t1 = event.min(until);
-            self.propagate(config, t1 - s.t);
-            s.t = t1;
+            if self.contact.is_none() {
+                self.propagate(config, t1 - s.t);
+                s.t = t1;
+                continue;
+            }
+            match self.propagate_watching(config, t1 - s.t) {
+                None => s.t = t1,
+                Some(hit) => {
+                    s.t += hit.after_s;
+                    if let Err(e) = self.switch(s.t, hit) {
+                        result = Err(e);
+                        break;
+                    }
+                }
+            }
         }
         s.y.iter_mut().chain(s.v.iter_mut()).for_each(|x| *x = 0.0);
         for (c, &i) in self.active.iter().enumerate() {
             s.y[i] = self.x[c];
             s.v[i] = self.x[ld + c];
         }
+        result
+    }
+
+    /// The contact state of the start, and the energy the dissipation is counted from.
+    fn start_contact(&mut self, drive: &MeshDrive, t: f64) {
+        use super::generalized_alpha::Drive;
+        let Some(contact) = self.contact.as_ref() else {
+            return;
+        };
+        let r = self.active.len();
+        let law = &contact.tracker.law;
+        let flanks: Vec<Flank> = self
+            .b
+            .iter()
+            .enumerate()
+            .map(|(m, column)| Flank::of(law.orientation[m] * dot(column, &self.x[..r]), law.backlash_m[m]))
+            .collect();
+        let mut k = vec![0.0; self.sys.n_meshes()];
+        drive.mesh_stiffness(t, &mut k);
+        let e0 = self.contact_energy(law, &k);
+        let contact = self.contact.as_mut().expect("checked above");
+        contact.tracker.flank = flanks;
+        contact.tracker.started = true;
+        contact.energy0_j = Some(e0);
+    }
+
+    /// Switches the group of `hit` at time `t`; the next interval starts a new
+    /// configuration.
+    fn switch(&mut self, t: f64, hit: Hit) -> Result<(), String> {
+        let (r, ld) = (self.active.len(), self.ld);
+        let contact = self.contact.as_mut().expect("events come with the contact law");
+        let lead = contact.groups[hit.group][0];
+        let rate = contact.tracker.law.orientation[lead] * dot(&self.b[lead], &self.x[ld..ld + r]);
+        for &m in &contact.groups[hit.group] {
+            contact.tracker.switch(t, m, hit.boundary, rate);
+        }
+        if t - contact.last_event_s <= 1e-15 * t.abs().max(1.0) {
+            contact.chatter += 1;
+        } else {
+            contact.chatter = 0;
+        }
+        contact.last_event_s = t;
+        self.current = None;
+        if contact.chatter > MAX_CHATTER {
+            return Err(format!(
+                "the contact state of mesh {lead} changed {MAX_CHATTER} times at the same instant (grazing contact)"
+            ));
+        }
+        Ok(())
+    }
+
+    /// Propagates configuration c over `tau` in steps of at most the cached one, proving
+    /// each free of contact events or finding the first ([`super::exact_events`]): then
+    /// the state is the one at the event, and the time it came after the start.
+    fn propagate_watching(&mut self, c: usize, tau: f64) -> Option<Hit> {
+        let h = self.cache_step;
+        let mut done = 0.0;
+        while done < tau {
+            // Whole cached steps while they fit (to rounding), then the rest.
+            let left = tau - done;
+            if left <= 1e-12 * h {
+                break;
+            }
+            let step = if left >= h * (1.0 - 1e-9) { h.min(left) } else { left };
+            let step = if (left - step).abs() <= 1e-9 * h { left } else { step };
+            self.start.copy_from_slice(&self.x);
+            self.propagate(c, step);
+            if self.step_may_hold_event(c, step) {
+                self.stats.event_searches += 1;
+                if let Some((after, group, boundary)) = self.search(c, step) {
+                    if let Some(contact) = self.contact.as_mut() {
+                        contact.tracker.spend(after);
+                    }
+                    return Some(Hit {
+                        after_s: done + after,
+                        group,
+                        boundary,
+                    });
+                }
+            }
+            if let Some(contact) = self.contact.as_mut() {
+                contact.tracker.spend(step);
+            }
+            done += step;
+        }
+        None
+    }
+
+    /// False when the step from `self.start` to `self.x` is proved free of events (module
+    /// doc of [`super::exact_events`]).
+    fn step_may_hold_event(&self, c: usize, h: f64) -> bool {
+        let (r, ld) = (self.active.len(), self.ld);
+        let contact = self.contact.as_ref().expect("with the contact law");
+        let law = &contact.tracker.law;
+        let rho = self.configs[c].rho;
+        contact.groups.iter().any(|group| {
+            let m = group[0];
+            let column = &self.b[m];
+            let o = law.orientation[m];
+            let (d_a, d_b) = (o * dot(column, &self.start[..r]), o * dot(column, &self.x[..r]));
+            let (rate_a, rate_b) = (
+                o * dot(column, &self.start[ld..ld + r]),
+                o * dot(column, &self.x[ld..ld + r]),
+            );
+            let margin = exact_events::hermite_margin(h, contact.b_norm[m], rho, contact.z_norm);
+            contact.tracker.flank[m].watched().iter().any(|&(boundary, outside)| {
+                let g = |d: f64| outside * contact::event_function(boundary, d, law.backlash_m[m]);
+                let top = exact_events::hermite_extreme(g(d_a), outside * rate_a, g(d_b), outside * rate_b, h);
+                top + margin > 0.0
+            })
+        })
+    }
+
+    /// The first event on the step of length `h` from `self.start`, on the solution's
+    /// Taylor polynomial over pieces with rho sigma <= 1: its time after the step's start,
+    /// group and boundary, with `self.x` the state at it; `None` (and `self.x` the step's
+    /// end, as propagated) if there is none.
+    fn search(&mut self, c: usize, h: f64) -> Option<(f64, usize, Boundary)> {
+        let (r, ld) = (self.active.len(), self.ld);
+        let end = self.x.clone();
+        self.x.copy_from_slice(&self.start);
+        let pieces = (self.configs[c].rho * h).ceil().max(1.0);
+        let sigma = h / pieces;
+        let p = self.degree(self.configs[c].rho * sigma);
+        let n = 2 * ld;
+        self.jet.resize((p + 1) * n, 0.0);
+        let mut q = vec![0.0; p + 1];
+        for piece in 0..pieces as usize {
+            // The Taylor terms of the state over this piece: jet[k] = sigma^k / k! x^(k).
+            self.jet[..n].copy_from_slice(&self.x);
+            self.term.copy_from_slice(&self.x);
+            for k in 1..=p {
+                self.apply(c, sigma / k as f64);
+                if k == 1 {
+                    let g = &self.configs[c].force;
+                    self.term[ld..].iter_mut().zip(g).for_each(|(t, g)| *t += sigma * g);
+                }
+                self.jet[k * n..(k + 1) * n].copy_from_slice(&self.term);
+            }
+            let contact = self.contact.as_ref().expect("with the contact law");
+            let law = &contact.tracker.law;
+            let mut best: Option<(f64, usize, Boundary)> = None;
+            for (g, group) in contact.groups.iter().enumerate() {
+                let m = group[0];
+                let o = law.orientation[m];
+                for &(boundary, outside) in contact.tracker.flank[m].watched() {
+                    for (k, qk) in q.iter_mut().enumerate() {
+                        *qk = outside * o * dot(&self.b[m], &self.jet[k * n..k * n + r]);
+                    }
+                    q[0] = outside * contact::event_function(boundary, q[0] * outside, law.backlash_m[m]);
+                    // Inside at the start by definition (an event was just switched there).
+                    q[0] = q[0].min(0.0);
+                    let resolution = (exact_events::TIME_TOLERANCE_S / sigma).max(f64::EPSILON);
+                    if let Some(s) = exact_events::first_outside(&q, resolution) {
+                        if best.is_none_or(|b| s < b.0) {
+                            best = Some((s, g, boundary));
+                        }
+                    }
+                }
+            }
+            let s_end = best.map_or(1.0, |b| b.0);
+            // The state at s_end from the same terms.
+            self.x.iter_mut().for_each(|x| *x = 0.0);
+            for k in (0..=p).rev() {
+                let term = &self.jet[k * n..(k + 1) * n];
+                self.x.iter_mut().zip(term).for_each(|(x, t)| *x = *x * s_end + t);
+            }
+            if let Some((s, g, boundary)) = best {
+                self.stats.contact_events += 1;
+                return Some(((piece as f64 + s) * sigma, g, boundary));
+            }
+        }
+        self.x.copy_from_slice(&end);
+        None
     }
 
     /// The earliest switch after `t` (+ `eps`). A mesh whose switch has been reached gets
@@ -420,12 +784,21 @@ impl<'a> Propagator<'a> {
     fn config_at(&mut self, drive: &MeshDrive, t: f64) -> usize {
         use super::generalized_alpha::Drive;
         drive.mesh_stiffness(t, &mut self.k_now);
-        let key: Vec<u64> = self.k_now.iter().map(|k| k.to_bits()).collect();
+        let flanks: Vec<Flank> = match &self.contact {
+            Some(c) => c.tracker.flank.clone(),
+            None => vec![Flank::Drive; self.k_now.len()],
+        };
+        let key: Vec<u64> = self
+            .k_now
+            .iter()
+            .map(|k| k.to_bits())
+            .chain(flanks.iter().map(|f| *f as u64))
+            .collect();
         if let Some(&c) = self.index.get(&key) {
             self.configs[c].visits += 1;
             return c;
         }
-        let bytes = 8 * self.ld * (self.ld + 1);
+        let bytes = 8 * self.ld * (3 * self.ld + 2);
         if self.cache_bytes + bytes > CACHE_BYTES {
             self.configs.clear();
             self.index.clear();
@@ -433,89 +806,118 @@ impl<'a> Propagator<'a> {
             self.stats.cache_flushes += 1;
         }
         self.cache_bytes += bytes;
-        let mut config = self.build(&self.k_now.clone());
+        let mut config = self.build(&self.k_now.clone(), flanks);
         config.visits = 1;
+        if self.contact.is_some() && self.stats.configurations == 0 {
+            // Steps short enough for the event test: rho h <= 2 (module doc).
+            let cut = (config.rho * self.sample_step / 2.0).ceil().max(1.0);
+            self.cache_step = self.sample_step / cut;
+        }
         self.configs.push(config);
         self.stats.configurations += 1;
         self.index.insert(key, self.configs.len() - 1);
         self.configs.len() - 1
     }
 
-    /// K_c = Lambda + B diag(k - k_mean) B^T on the reachable modes, its static
-    /// deflection K_c^-1 f and the norm bound of A_c.
-    fn build(&self, k: &[f64]) -> Config {
+    /// K_c = Lambda + B diag(kappa - k_mean) B^T on the reachable modes (kappa = k on a
+    /// flank, 0 in the backlash), its force g_c and mesh damping, the linear law's static
+    /// deflection K_c^-1 f, and the norm bound of A_c.
+    fn build(&self, k: &[f64], flanks: Vec<Flank>) -> Config {
         let (r, ld) = (self.active.len(), self.ld);
         let mut kc = vec![0.0; ld * ld];
         for i in 0..r {
             kc[i * ld + i] = self.omega[i] * self.omega[i];
         }
-        for ((column, &km), &mean) in self.b.iter().zip(k).zip(&self.sys.mesh_mean) {
-            rank_one_update(&mut kc, ld, column, km - mean);
+        let mut force = self.force.clone();
+        force.resize(ld, 0.0);
+        let mut cm = vec![0.0; ld * ld];
+        let mut damped = false;
+        for (m, ((column, &km), &mean)) in self.b.iter().zip(k).zip(&self.sys.mesh_mean).enumerate() {
+            let kappa = if flanks[m].touches() { km } else { 0.0 };
+            rank_one_update(&mut kc, ld, column, kappa - mean);
+            if flanks[m] == Flank::Back {
+                // The back flank's potential 1/2 k (o delta + B)^2: the force -k o B b.
+                let law = &self
+                    .contact
+                    .as_ref()
+                    .expect("back flanks come with the contact law")
+                    .tracker
+                    .law;
+                let offset = km * law.orientation[m] * law.backlash_m[m];
+                force.iter_mut().zip(column).for_each(|(f, b)| *f -= offset * b);
+            }
+            let c = self.sys.mesh_damping[m];
+            if c != 0.0 && flanks[m].touches() {
+                rank_one_update(&mut cm, ld, column, c);
+                damped = true;
+            }
         }
-        let mut a: Vec<f64> = (0..r * r).map(|e| kc[(e / r) * ld + e % r]).collect();
-        let mut y_static = self.force.clone();
-        solve_small(&mut a, &mut y_static, r);
-        y_static.resize(ld, 0.0);
-        // In the energy norm ||x||^2 = y^T K_c y + v^T v (K_c positive definite),
+        let mesh_damping = damped.then_some(cm);
+        let statics = self.contact.is_none().then(|| {
+            let mut a: Vec<f64> = (0..r * r).map(|e| kc[(e / r) * ld + e % r]).collect();
+            let mut y_static = self.force.clone();
+            solve_small(&mut a, &mut y_static, r);
+            y_static.resize(ld, 0.0);
+            Statics {
+                static_deflection: self.b.iter().map(|column| dot(column, &y_static[..r])).collect(),
+                static_work_j: dot(&self.force, &y_static[..r]),
+                y_static,
+            }
+        });
+        // In the energy norm ||x||^2 = y^T K_c y + v^T v (K_c positive semidefinite),
         // ||A_c|| = ||[0 K^1/2; -K^1/2 -C]|| <= sqrt(lambda_max(K_c)) + ||C||, both bounded
         // by Gershgorin row sums (derived here; the matrices are symmetric).
         let row_sum = |m: &[f64], i: usize| (0..r).map(|j| m[j * ld + i].abs()).sum::<f64>();
         let lambda_max = (0..r).map(|i| row_sum(&kc, i)).fold(0.0f64, f64::max);
         let c_norm = (0..r)
-            .map(|i| self.damping[i].abs() + self.mesh_damping.as_ref().map_or(0.0, |c| row_sum(c, i)))
+            .map(|i| self.damping[i].abs() + mesh_damping.as_ref().map_or(0.0, |c| row_sum(c, i)))
             .fold(0.0f64, f64::max);
-        let static_deflection = self.b.iter().map(|column| dot(column, &y_static[..r])).collect();
-        let static_work_j = dot(&self.force, &y_static[..r]);
         Config {
             stiffness: k.to_vec(),
             k: kc,
-            y_static,
-            static_deflection,
-            static_work_j,
+            force,
+            mesh_damping,
+            statics,
             rho: lambda_max.sqrt() + c_norm,
             visits: 0,
             step: None,
         }
     }
 
-    /// x <- x_c + exp(A_c tau) (x - x_c).
+    /// x <- exp(A_c tau) x + int_0^tau exp(A_c s) g_c ds: the exact solution over tau.
     fn propagate(&mut self, c: usize, tau: f64) {
         if tau <= 0.0 {
             return;
         }
-        let ld = self.ld;
         self.stats.steps += 1;
-        for i in 0..ld {
-            self.x[i] -= self.configs[c].y_static[i];
-        }
-        // A sample interval: k h - (k - 1) h in floating point, h up to the rounding of t.
+        // A cached interval: k h - (k - 1) h in floating point, h up to the rounding of t.
         // Stepping by h itself keeps the state at the exact sample instants.
         let full = (tau - self.cache_step).abs() <= 1e-9 * self.cache_step;
         if full {
-            // Building costs r Taylor propagations: worth it for a configuration that
+            // Building costs r + 1 Taylor propagations: worth it for a configuration that
             // recurs (contact configurations do, periodically; a one-off one does not).
-            let bytes = 8 * 4 * ld * ld;
+            let bytes = 8 * (4 * self.ld * self.ld + 2 * self.ld);
             if self.configs[c].step.is_none() && self.configs[c].visits >= 2 && self.cache_bytes + bytes <= CACHE_BYTES
             {
-                let step = self.step_matrix(c, self.cache_step);
-                self.configs[c].step = Some(step);
+                let phi = self.step_matrix(c, self.cache_step);
+                let mut w = vec![0.0; 2 * self.ld];
+                self.taylor(c, self.cache_step, &mut w, true);
+                self.configs[c].step = Some((phi, w));
                 self.cache_bytes += bytes;
                 self.stats.step_matrices += 1;
             }
         }
         match (&self.configs[c].step, full) {
-            (Some(phi), true) => {
+            (Some((phi, w)), true) => {
                 matvec_columns(phi, &self.x, &mut self.next);
+                self.next.iter_mut().zip(w).for_each(|(x, w)| *x += w);
                 std::mem::swap(&mut self.x, &mut self.next);
             }
             _ => {
                 let mut u = std::mem::take(&mut self.x);
-                self.taylor(c, tau, &mut u);
+                self.taylor(c, tau, &mut u, true);
                 self.x = u;
             }
-        }
-        for i in 0..ld {
-            self.x[i] += self.configs[c].y_static[i];
         }
     }
 
@@ -534,12 +936,15 @@ impl<'a> Propagator<'a> {
         for j in 0..r {
             u.iter_mut().for_each(|x| *x = 0.0);
             u[ld + j] = 1.0;
-            self.taylor(c, tau, &mut u);
+            self.taylor(c, tau, &mut u, false);
             sm[j * ld..(j + 1) * ld].copy_from_slice(&u[..ld]);
             dsm[j * ld..(j + 1) * ld].copy_from_slice(&u[ld..]);
         }
         // The full damping matrix C (column-major, ld x ld).
-        let mut cfull = self.mesh_damping.clone().unwrap_or_else(|| vec![0.0; ld * ld]);
+        let mut cfull = self.configs[c]
+            .mesh_damping
+            .clone()
+            .unwrap_or_else(|| vec![0.0; ld * ld]);
         for i in 0..r {
             cfull[i * ld + i] += self.damping[i];
         }
@@ -566,39 +971,49 @@ impl<'a> Propagator<'a> {
         phi
     }
 
-    /// u <- exp(A_c tau) u by the truncated Taylor series, in sub-steps with rho dt <= 1.
-    fn taylor(&mut self, c: usize, tau: f64, u: &mut [f64]) {
+    /// u <- exp(A_c tau) u (+ int_0^tau exp(A_c s) g_c ds if `forced`: the augmented
+    /// system [x; 1]' = [A_c g_c; 0 0] [x; 1]) by the truncated Taylor series, in sub-steps
+    /// with rho dt <= 1.
+    fn taylor(&mut self, c: usize, tau: f64, u: &mut [f64], forced: bool) {
+        let ld = self.ld;
         let rho = self.configs[c].rho;
         let substeps = (rho * tau).ceil().max(1.0);
         let dt = tau / substeps;
-        let x = rho * dt;
-        // Smallest p with x^(p+1) / (p+1)! e^x <= tolerance.
-        let (mut p, mut bound) = (0usize, x.exp());
-        loop {
-            bound *= x / (p + 1) as f64;
-            if bound <= TAYLOR_TOLERANCE || p >= 60 {
-                break;
-            }
-            p += 1;
-        }
-        let p = p.max(1);
+        let p = self.degree(rho * dt);
         for _ in 0..substeps as usize {
             self.term.copy_from_slice(u);
             for k in 1..=p {
                 self.apply(c, dt / k as f64);
+                if forced && k == 1 {
+                    let g = &self.configs[c].force;
+                    self.term[ld..].iter_mut().zip(g).for_each(|(t, g)| *t += dt * g);
+                }
                 u.iter_mut().zip(&self.term).for_each(|(a, t)| *a += t);
             }
+        }
+    }
+
+    /// The Taylor degree of a sub-step with rho dt = x. With the contact law K_c may be
+    /// singular (a part of the gearbox flies free): rho then bounds A_c only in the
+    /// energy seminorm, which does not see the displacements, and the y part of the k-th
+    /// term is bounded by rho^(k-2) dt^k / k! ||x'||_H, one power of rho less (derived
+    /// here: (A w)_y = w_v): one more term, and at least the quadratic (free flight under
+    /// a constant force is a parabola, rho = 0).
+    fn degree(&self, x: f64) -> usize {
+        match self.contact {
+            None => taylor_degree(x),
+            Some(_) => (taylor_degree(x) + 1).max(2),
         }
     }
 
     /// term <- scale A_c term, A_c [y; v] = [v; -K_c y - C v].
     fn apply(&mut self, c: usize, scale: f64) {
         let ld = self.ld;
-        let kc = &self.configs[c].k;
+        let config = &self.configs[c];
         let (ty, tv) = self.term.split_at(ld);
         let (ny, nv) = self.next.split_at_mut(ld);
-        matvec_columns(kc, &ty[..self.active.len()], nv);
-        if let Some(cm) = &self.mesh_damping {
+        matvec_columns(&config.k, &ty[..self.active.len()], nv);
+        if let Some(cm) = &config.mesh_damping {
             matvec_columns(cm, &tv[..self.active.len()], ny);
             nv.iter_mut().zip(ny.iter()).for_each(|(a, b)| *a += b);
         }
@@ -608,6 +1023,29 @@ impl<'a> Propagator<'a> {
         }
         std::mem::swap(&mut self.term, &mut self.next);
     }
+}
+
+/// A contact event found on a step: its time after the interval's start, the lockstep
+/// group that switches and the boundary it crosses.
+#[derive(Debug, Clone, Copy)]
+struct Hit {
+    after_s: f64,
+    group: usize,
+    boundary: Boundary,
+}
+
+/// The smallest Taylor degree p with x^(p+1) / (p+1)! e^x <= [`TAYLOR_TOLERANCE`] (the
+/// remainder bound of a sub-step with rho dt = x), at least 1.
+fn taylor_degree(x: f64) -> usize {
+    let (mut p, mut bound) = (0usize, x.exp());
+    loop {
+        bound *= x / (p + 1) as f64;
+        if bound <= TAYLOR_TOLERANCE || p >= 60 {
+            break;
+        }
+        p += 1;
+    }
+    p.max(1)
 }
 
 /// a += w b b^T (square, leading dimension `ld`; symmetric, so either layout).
@@ -657,11 +1095,10 @@ fn time_at_angle(speed: &SpeedProfile, angle: f64, t: f64) -> f64 {
     speed.time_at_angle(angle, t, hi)
 }
 
-/// The smallest coordinate subspace of the modal coordinates containing the support of
-/// `seeds` and invariant under each mesh group's stiffness variation and the mesh
-/// damping (a closure over the graph of modes coupled by those matrices).
-fn reachable_modes(sys: &ModalSystem, drive: &MeshDrive, seeds: &[&[f64]]) -> Vec<usize> {
-    let n = sys.n_modes();
+/// The meshes whose stiffness varies in lockstep (same law, rate and phase), weighted by
+/// their mean stiffness, and the damped meshes: the matrices the reachable subspace of
+/// the linear law must be invariant under.
+fn stiffness_groups(sys: &ModalSystem, drive: &MeshDrive) -> Vec<Vec<(usize, f64)>> {
     let mut groups: Vec<Vec<(usize, f64)>> = Vec::new();
     let mut keys: Vec<(f64, f64, &Shape)> = Vec::new();
     for (m, law) in drive.laws.iter().enumerate() {
@@ -673,11 +1110,7 @@ fn reachable_modes(sys: &ModalSystem, drive: &MeshDrive, seeds: &[&[f64]]) -> Ve
             law.phase_cycles.rem_euclid(1.0),
             &law.shape,
         );
-        let same = |k: &(f64, f64, &Shape)| {
-            let dphase = (k.1 - key.1).rem_euclid(1.0);
-            k.0 == key.0 && dphase.min(1.0 - dphase) < 1e-9 && k.2 == key.2
-        };
-        match keys.iter().position(same) {
+        match keys.iter().position(|k| same_law(k, &key)) {
             Some(g) => groups[g].push((m, law.mean_n_per_m)),
             None => {
                 keys.push(key);
@@ -692,6 +1125,96 @@ fn reachable_modes(sys: &ModalSystem, drive: &MeshDrive, seeds: &[&[f64]]) -> Ve
     if !damped.is_empty() {
         groups.push(damped);
     }
+    groups
+}
+
+/// Two stiffness laws that vary in lockstep: the same mesh rate, phase (mod 1) and shape.
+fn same_law(a: &(f64, f64, &Shape), b: &(f64, f64, &Shape)) -> bool {
+    let dphase = (a.1 - b.1).rem_euclid(1.0);
+    a.0 == b.0 && dphase.min(1.0 - dphase) < 1e-9 && a.2 == b.2
+}
+
+/// With the contact law: the reachable modes and the lockstep groups, meshes that switch
+/// together because their deflections are equal on those modes and their laws, backlash,
+/// orientation and damping per stiffness are equal (module doc). Each mesh (also one of
+/// constant stiffness) starts in the group of its law; the reachable subspace of the
+/// groups' matrices is computed, groups whose members' columns differ there are split,
+/// and the two steps repeat until no group splits (groups only get finer: it ends).
+fn lockstep_groups(
+    sys: &ModalSystem,
+    drive: &MeshDrive,
+    law: &ContactLaw,
+    seeds: &[&[f64]],
+) -> (Vec<usize>, Vec<Vec<usize>>) {
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut keys: Vec<((f64, f64, &Shape), f64, f64, f64)> = Vec::new();
+    for (m, mesh_law) in drive.laws.iter().enumerate() {
+        let key = (
+            (
+                drive.cycles_per_input_rad[m],
+                mesh_law.phase_cycles.rem_euclid(1.0),
+                &mesh_law.shape,
+            ),
+            law.orientation[m],
+            law.backlash_m[m],
+            sys.mesh_damping[m] / sys.mesh_mean[m],
+        );
+        let constant = matches!(mesh_law.shape, Shape::Constant);
+        let same = |k: &((f64, f64, &Shape), f64, f64, f64)| {
+            let law_same = if constant {
+                k.0.2 == key.0.2
+            } else {
+                same_law(&k.0, &key.0)
+            };
+            law_same && k.1 == key.1 && k.2 == key.2 && k.3 == key.3
+        };
+        match keys.iter().position(same) {
+            Some(g) => groups[g].push(m),
+            None => {
+                keys.push(key);
+                groups.push(vec![m]);
+            }
+        }
+    }
+    loop {
+        let weighted: Vec<Vec<(usize, f64)>> = groups
+            .iter()
+            .map(|g| g.iter().map(|&m| (m, sys.mesh_mean[m])).collect())
+            .collect();
+        let active = reachable_modes(sys, &weighted, seeds);
+        let column = |m: usize| -> Vec<f64> { active.iter().map(|&i| sys.b_columns[m][i]).collect() };
+        let mut split: Vec<Vec<usize>> = Vec::new();
+        for group in &groups {
+            let columns: Vec<Vec<f64>> = group.iter().map(|&m| column(m)).collect();
+            let top = columns.iter().flatten().fold(0.0f64, |a, x| a.max(x.abs()));
+            let mut parts: Vec<Vec<usize>> = Vec::new();
+            for (j, &m) in group.iter().enumerate() {
+                let equal = |p: &Vec<usize>| {
+                    let lead = group.iter().position(|&x| x == p[0]).expect("a member");
+                    columns[lead]
+                        .iter()
+                        .zip(&columns[j])
+                        .all(|(a, b)| (a - b).abs() <= 1e-9 * top)
+                };
+                match parts.iter().position(equal) {
+                    Some(p) => parts[p].push(m),
+                    None => parts.push(vec![m]),
+                }
+            }
+            split.extend(parts);
+        }
+        if split.len() == groups.len() {
+            return (active, groups);
+        }
+        groups = split;
+    }
+}
+
+/// The smallest coordinate subspace of the modal coordinates containing the support of
+/// `seeds` and invariant under each group's matrix sum_m w_m b_m b_m^T (a closure over
+/// the graph of modes coupled by those matrices).
+fn reachable_modes(sys: &ModalSystem, groups: &[Vec<(usize, f64)>], seeds: &[&[f64]]) -> Vec<usize> {
+    let n = sys.n_modes();
     let mut reached = vec![false; n];
     let mut queue = Vec::new();
     for seed in seeds {

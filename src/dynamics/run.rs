@@ -57,8 +57,9 @@ pub enum Integrator {
 /// What `Integrator::Exact` falls back to when the run is not piecewise constant.
 pub const EXACT_FALLBACK: Integrator = Integrator::Dopri5 { rtol: 1e-7 };
 
-/// What `Integrator::Exact` falls back to with `contact = "nonlinear"`: the explicit engine
-/// is the one with contact events.
+/// What `Integrator::Exact` falls back to with `contact = "nonlinear"` where it cannot run
+/// (the same reasons as for the linear law): an explicit engine with contact events, at
+/// a tighter tolerance than the linear fallback (impacts are sharp).
 pub const CONTACT_FALLBACK: Integrator = Integrator::Dop853 { rtol: 1e-8 };
 
 /// The time stepping engine of a run.
@@ -95,7 +96,7 @@ impl Engine<'_> {
                 .advance_or_stop(drive, state, until, eps, stop)
                 .map_err(|e| e.to_string()),
             Engine::Exact(propagator) => {
-                propagator.advance_or_stop(drive, state, until, eps, stop);
+                propagator.advance_or_stop(drive, state, until, eps, stop)?;
                 if state.y.iter().chain(&state.v).all(|x| x.is_finite()) {
                     Ok(())
                 } else {
@@ -371,7 +372,7 @@ pub fn run(
     let mut state = stepper.initial(&drive, 0.0, y0, vec![0.0; sys.n_modes()]);
     let contact_model = scenario.options.contact;
     let (integrator, fallback) = match (contact_model, settings.integrator) {
-        (ContactModel::Nonlinear, requested) => contact_engine(requested)?,
+        (ContactModel::Nonlinear, requested) => contact_engine(requested, &drive)?,
         (ContactModel::Linear, Integrator::Exact) => match propagator::unsupported(&drive) {
             Some(reason) => (
                 EXACT_FALLBACK,
@@ -381,24 +382,36 @@ pub fn run(
         },
         (ContactModel::Linear, other) => (other, None),
     };
-    let exact = match integrator {
-        Integrator::Exact => Some(Propagator::new(&sys, &drive, &force, &state.y, &state.v, sample_dt)),
-        _ => None,
-    };
-    let (integrator, fallback, exact) = match exact.as_ref().and_then(|p| propagator::too_large(p.reachable().len())) {
-        Some(reason) => (
-            EXACT_FALLBACK,
-            Some(format!("{reason}: ran {EXACT_FALLBACK:?} instead")),
-            None,
-        ),
-        None => (integrator, fallback, exact),
-    };
-    // The strain energy of the static deflection: the energy scale of the run.
-    let static_energy = 0.5 * y_static.iter().zip(&sys.omega2).map(|(y, w2)| w2 * y * y).sum::<f64>();
     let law = (contact_model == ContactModel::Nonlinear).then(|| ContactLaw {
         backlash_m: contact::backlash_per_mesh(scenario, model),
         orientation: contact::orientation_of(&static_te),
     });
+    let exact = match (integrator, &law) {
+        (Integrator::Exact, None) => Some(Propagator::new(&sys, &drive, &force, &state.y, &state.v, sample_dt)),
+        (Integrator::Exact, Some(law)) => Some(Propagator::with_contact(
+            &sys,
+            &drive,
+            &force,
+            &state.y,
+            &state.v,
+            sample_dt,
+            law.clone(),
+        )),
+        _ => None,
+    };
+    let (integrator, fallback, exact) = match exact.as_ref().and_then(|p| propagator::too_large(p.reachable().len())) {
+        Some(reason) => {
+            let instead = if law.is_some() {
+                CONTACT_FALLBACK
+            } else {
+                EXACT_FALLBACK
+            };
+            (instead, Some(format!("{reason}: ran {instead:?} instead")), None)
+        }
+        None => (integrator, fallback, exact),
+    };
+    // The strain energy of the static deflection: the energy scale of the run.
+    let static_energy = 0.5 * y_static.iter().zip(&sys.omega2).map(|(y, w2)| w2 * y * y).sum::<f64>();
     let explicit = |method, rtol| {
         let segmented = Segmented::new(&sys, method, rtol, scale, static_energy);
         match &law {
@@ -527,7 +540,8 @@ pub fn run(
 fn tracker_of<'e>(engine: &'e Engine<'_>) -> Option<&'e contact::ContactTracker> {
     match engine {
         Engine::Explicit(s) => s.contact(),
-        _ => None,
+        Engine::Exact(p) => p.contact(),
+        Engine::Implicit(_) => None,
     }
 }
 
@@ -565,22 +579,25 @@ fn name_instability(error: &mut RunError, growth: &[Growth]) {
     }
 }
 
-/// The engine of a run with the nonlinear contact law: the explicit Dormand-Prince pairs
-/// locate contact events; the default exact propagator falls back to
-/// [`CONTACT_FALLBACK`] (and says so); the implicit engines do not handle contact yet.
-fn contact_engine(requested: Integrator) -> Result<(Integrator, Option<String>), RunError> {
+/// The engine of a run with the nonlinear contact law: the exact propagator and the
+/// Dormand-Prince pairs locate contact events; where the exact propagator cannot run
+/// (a varying force, the transmission error forcing) the run falls back to
+/// [`CONTACT_FALLBACK`] and says so; the implicit engines do not handle contact yet.
+fn contact_engine(requested: Integrator, drive: &MeshDrive) -> Result<(Integrator, Option<String>), RunError> {
     match requested {
-        Integrator::Exact => Ok((
-            CONTACT_FALLBACK,
-            Some(format!(
-                "contact = \"nonlinear\" is integrated only by the Dormand-Prince engine with contact events \
-                 (the exact propagator is piecewise linear in time, not in the deflection): ran {CONTACT_FALLBACK:?} instead"
-            )),
-        )),
+        Integrator::Exact => Ok(match propagator::unsupported(drive) {
+            Some(reason) => (
+                CONTACT_FALLBACK,
+                Some(format!(
+                    "{reason}: ran {CONTACT_FALLBACK:?} with contact events instead"
+                )),
+            ),
+            None => (Integrator::Exact, None),
+        }),
         Integrator::Dopri5 { .. } | Integrator::Dop853 { .. } => Ok((requested, None)),
         Integrator::Newmark | Integrator::GeneralizedAlpha { .. } => Err(RunError::Setting(format!(
-            "contact = \"nonlinear\" is not supported by the {} integrator yet: use the default (exact, which runs \
-             dop853 with contact events), dopri5 or dop853, or contact = \"linear\"",
+            "contact = \"nonlinear\" is not supported by the {} integrator yet: use the default (exact), dopri5 \
+             or dop853, or contact = \"linear\"",
             if requested == Integrator::Newmark {
                 "newmark"
             } else {

@@ -228,6 +228,13 @@ pub fn render_run_summary(s: &crate::dynamics::run::RunSummary) -> String {
             "exact propagator: {} reachable modes integrated, {} contact configurations, {} cached step matrices, {} cache flushes",
             s.stats.reachable_modes, s.stats.configurations, s.stats.step_matrices, s.stats.cache_flushes
         );
+        if s.stats.event_searches > 0 {
+            let _ = writeln!(
+                out,
+                "contact events: {} located, {} steps searched (the others proved free of events)",
+                s.stats.contact_events, s.stats.event_searches
+            );
+        }
     }
     if let Some(why) = &s.fallback {
         let _ = writeln!(out, "note: {why}");
