@@ -176,8 +176,9 @@ struct Config {
     statics: Option<Statics>,
     /// rho >= ||A_c|| in the energy (semi)norm of the configuration.
     rho: f64,
-    /// Times the configuration was entered.
-    visits: usize,
+    /// Cached-length steps integrated by the Taylor series so far (before the step
+    /// matrix is built).
+    full_steps: usize,
     /// exp(A_c h) for the cached step on [y; v] (each padded to `ld`), column-major, and
     /// the step's forced response w = int_0^h exp(A_c s) g_c ds.
     step: Option<(Vec<f64>, Vec<f64>)>,
@@ -199,6 +200,16 @@ struct ExactContact {
     groups: Vec<Vec<usize>>,
     /// |b_m| on the reachable modes.
     b_norm: Vec<f64>,
+    /// Each group's lead mesh's o b^T on the reachable modes, as rows of a column-major
+    /// matrix with `rows` (padded) rows: one product gives every group's oriented
+    /// deflection d (from y) or its rate (from v).
+    lead_rows: Vec<f64>,
+    rows: usize,
+    /// d and d' of every group at the start and the end of the current step; the end's
+    /// are the next start's while the state is not moved by an event.
+    start_d: Vec<f64>,
+    end_d: Vec<f64>,
+    ends_valid: bool,
     /// ||x'||_H at the current configuration's entry: bounds it for the whole interval.
     z_norm: f64,
     /// The energy E (the run loop's definition) at the first advance.
@@ -293,6 +304,11 @@ impl<'a> Propagator<'a> {
             tracker: ContactTracker::new(law),
             groups,
             b_norm: Vec::new(),
+            lead_rows: Vec::new(),
+            rows: 0,
+            start_d: Vec::new(),
+            end_d: Vec::new(),
+            ends_valid: false,
             z_norm: 0.0,
             energy0_j: None,
             chatter: 0,
@@ -300,8 +316,19 @@ impl<'a> Propagator<'a> {
         };
         let mut p = Self::on(sys, active, force, sample_step, Some(contact));
         let norms = p.b.iter().map(|c| dot(c, c).sqrt()).collect();
+        let r = p.active.len();
         if let Some(c) = p.contact.as_mut() {
             c.b_norm = norms;
+            c.rows = c.groups.len().div_ceil(8) * 8;
+            c.lead_rows = vec![0.0; c.rows * r];
+            for (g, group) in c.groups.iter().enumerate() {
+                let lead = group[0];
+                for i in 0..r {
+                    c.lead_rows[i * c.rows + g] = c.tracker.law.orientation[lead] * p.b[lead][i];
+                }
+            }
+            c.start_d = vec![0.0; 2 * c.rows];
+            c.end_d = vec![0.0; 2 * c.rows];
         }
         p
     }
@@ -547,6 +574,10 @@ impl<'a> Propagator<'a> {
             self.origin = Some(dot(&self.force, &self.x[..self.active.len()]));
             self.start_contact(drive, s.t);
         }
+        if let Some(contact) = self.contact.as_mut() {
+            // The state came in from outside.
+            contact.ends_valid = false;
+        }
         let mut result = Ok(());
         while s.t + eps < until && !stop() {
             let event = self.next_event(drive, s.t, eps);
@@ -652,13 +683,15 @@ impl<'a> Propagator<'a> {
             let step = if left >= h * (1.0 - 1e-9) { h.min(left) } else { left };
             let step = if (left - step).abs() <= 1e-9 * h { left } else { step };
             self.start.copy_from_slice(&self.x);
+            self.step_ends(true);
             self.propagate(c, step);
+            self.step_ends(false);
             if self.step_may_hold_event(c, step) {
                 self.stats.event_searches += 1;
                 if let Some((after, group, boundary)) = self.search(c, step) {
-                    if let Some(contact) = self.contact.as_mut() {
-                        contact.tracker.spend(after);
-                    }
+                    let contact = self.contact.as_mut().expect("with the contact law");
+                    contact.tracker.spend(after);
+                    contact.ends_valid = false;
                     return Some(Hit {
                         after_s: done + after,
                         group,
@@ -674,26 +707,48 @@ impl<'a> Propagator<'a> {
         None
     }
 
+    /// Every group's d and d' of the current state: at the step's start (`start`: the last
+    /// step's end when still valid) or at its end.
+    fn step_ends(&mut self, start: bool) {
+        let (r, ld) = (self.active.len(), self.ld);
+        let contact = self.contact.as_mut().expect("with the contact law");
+        let rows = contact.rows;
+        if start && contact.ends_valid {
+            std::mem::swap(&mut contact.start_d, &mut contact.end_d);
+            return;
+        }
+        let out = if start {
+            &mut contact.start_d
+        } else {
+            &mut contact.end_d
+        };
+        let (d, rate) = out.split_at_mut(rows);
+        matvec_columns(&contact.lead_rows, &self.x[..r], d);
+        matvec_columns(&contact.lead_rows, &self.x[ld..ld + r], rate);
+        contact.ends_valid = !start;
+    }
+
     /// False when the step from `self.start` to `self.x` is proved free of events (module
     /// doc of [`super::exact_events`]).
     fn step_may_hold_event(&self, c: usize, h: f64) -> bool {
-        let (r, ld) = (self.active.len(), self.ld);
         let contact = self.contact.as_ref().expect("with the contact law");
         let law = &contact.tracker.law;
+        let rows = contact.rows;
         let rho = self.configs[c].rho;
-        contact.groups.iter().any(|group| {
+        contact.groups.iter().enumerate().any(|(g, group)| {
             let m = group[0];
-            let column = &self.b[m];
-            let o = law.orientation[m];
-            let (d_a, d_b) = (o * dot(column, &self.start[..r]), o * dot(column, &self.x[..r]));
-            let (rate_a, rate_b) = (
-                o * dot(column, &self.start[ld..ld + r]),
-                o * dot(column, &self.x[ld..ld + r]),
-            );
+            let (d_a, rate_a) = (contact.start_d[g], contact.start_d[rows + g]);
+            let (d_b, rate_b) = (contact.end_d[g], contact.end_d[rows + g]);
             let margin = exact_events::hermite_margin(h, contact.b_norm[m], rho, contact.z_norm);
             contact.tracker.flank[m].watched().iter().any(|&(boundary, outside)| {
                 let g = |d: f64| outside * contact::event_function(boundary, d, law.backlash_m[m]);
-                let top = exact_events::hermite_extreme(g(d_a), outside * rate_a, g(d_b), outside * rate_b, h);
+                let (g_a, g_b) = (g(d_a), g(d_b));
+                // The cubic stays below its Bernstein coefficients' largest, at most
+                // max(g_a, g_b) + h max(|g'_a|, |g'_b|) / 3: a cheap first test.
+                if g_a.max(g_b) + h * rate_a.abs().max(rate_b.abs()) / 3.0 + margin <= 0.0 {
+                    return false;
+                }
+                let top = exact_events::hermite_extreme(g_a, outside * rate_a, g_b, outside * rate_b, h);
                 top + margin > 0.0
             })
         })
@@ -712,6 +767,9 @@ impl<'a> Propagator<'a> {
         let p = self.degree(self.configs[c].rho * sigma);
         let n = 2 * ld;
         self.jet.resize((p + 1) * n, 0.0);
+        let rows = self.contact.as_ref().expect("with the contact law").rows;
+        // Every group's d coefficients: qd[k * rows + g].
+        let mut qd = vec![0.0; (p + 1) * rows];
         let mut q = vec![0.0; p + 1];
         for piece in 0..pieces as usize {
             // The Taylor terms of the state over this piece: jet[k] = sigma^k / k! x^(k).
@@ -726,18 +784,28 @@ impl<'a> Propagator<'a> {
                 self.jet[k * n..(k + 1) * n].copy_from_slice(&self.term);
             }
             let contact = self.contact.as_ref().expect("with the contact law");
+            for k in 0..=p {
+                matvec_columns(
+                    &contact.lead_rows,
+                    &self.jet[k * n..k * n + r],
+                    &mut qd[k * rows..(k + 1) * rows],
+                );
+            }
             let law = &contact.tracker.law;
             let mut best: Option<(f64, usize, Boundary)> = None;
             for (g, group) in contact.groups.iter().enumerate() {
                 let m = group[0];
-                let o = law.orientation[m];
                 for &(boundary, outside) in contact.tracker.flank[m].watched() {
                     for (k, qk) in q.iter_mut().enumerate() {
-                        *qk = outside * o * dot(&self.b[m], &self.jet[k * n..k * n + r]);
+                        *qk = outside * qd[k * rows + g];
                     }
-                    q[0] = outside * contact::event_function(boundary, q[0] * outside, law.backlash_m[m]);
+                    q[0] = outside * contact::event_function(boundary, qd[g], law.backlash_m[m]);
                     // Inside at the start by definition (an event was just switched there).
                     q[0] = q[0].min(0.0);
+                    // |q(s) - q(0)| <= sum |q_k| on [0, 1].
+                    if q[0] + q[1..].iter().map(|x| x.abs()).sum::<f64>() <= 0.0 {
+                        continue;
+                    }
                     let resolution = (exact_events::TIME_TOLERANCE_S / sigma).max(f64::EPSILON);
                     if let Some(s) = exact_events::first_outside(&q, resolution) {
                         if best.is_none_or(|b| s < b.0) {
@@ -795,7 +863,6 @@ impl<'a> Propagator<'a> {
             .chain(flanks.iter().map(|f| *f as u64))
             .collect();
         if let Some(&c) = self.index.get(&key) {
-            self.configs[c].visits += 1;
             return c;
         }
         let bytes = 8 * self.ld * (3 * self.ld + 2);
@@ -806,8 +873,7 @@ impl<'a> Propagator<'a> {
             self.stats.cache_flushes += 1;
         }
         self.cache_bytes += bytes;
-        let mut config = self.build(&self.k_now.clone(), flanks);
-        config.visits = 1;
+        let config = self.build(&self.k_now.clone(), flanks);
         if self.contact.is_some() && self.stats.configurations == 0 {
             // Steps short enough for the event test: rho h <= 2 (module doc).
             let cut = (config.rho * self.sample_step / 2.0).ceil().max(1.0);
@@ -879,7 +945,7 @@ impl<'a> Propagator<'a> {
             mesh_damping,
             statics,
             rho: lambda_max.sqrt() + c_norm,
-            visits: 0,
+            full_steps: 0,
             step: None,
         }
     }
@@ -894,11 +960,16 @@ impl<'a> Propagator<'a> {
         // Stepping by h itself keeps the state at the exact sample instants.
         let full = (tau - self.cache_step).abs() <= 1e-9 * self.cache_step;
         if full {
-            // Building costs r + 1 Taylor propagations: worth it for a configuration that
-            // recurs (contact configurations do, periodically; a one-off one does not).
+            // Building costs about r + 1 Taylor propagations, a step by the series one: the
+            // matrix is built once the series has cost as much (rent or buy: never more
+            // than twice the better of the two choices made in hindsight).
             let bytes = 8 * (4 * self.ld * self.ld + 2 * self.ld);
-            if self.configs[c].step.is_none() && self.configs[c].visits >= 2 && self.cache_bytes + bytes <= CACHE_BYTES
-            {
+            let config = &mut self.configs[c];
+            let worth = config.step.is_none() && config.full_steps > self.active.len();
+            if config.step.is_none() {
+                config.full_steps += 1;
+            }
+            if worth && self.cache_bytes + bytes <= CACHE_BYTES {
                 let phi = self.step_matrix(c, self.cache_step);
                 let mut w = vec![0.0; 2 * self.ld];
                 self.taylor(c, self.cache_step, &mut w, true);
@@ -1100,7 +1171,7 @@ fn time_at_angle(speed: &SpeedProfile, angle: f64, t: f64) -> f64 {
 /// the linear law must be invariant under.
 fn stiffness_groups(sys: &ModalSystem, drive: &MeshDrive) -> Vec<Vec<(usize, f64)>> {
     let mut groups: Vec<Vec<(usize, f64)>> = Vec::new();
-    let mut keys: Vec<(f64, f64, &Shape)> = Vec::new();
+    let mut keys: Vec<LawKey<'_>> = Vec::new();
     for (m, law) in drive.laws.iter().enumerate() {
         if matches!(law.shape, Shape::Constant) {
             continue;
@@ -1128,8 +1199,12 @@ fn stiffness_groups(sys: &ModalSystem, drive: &MeshDrive) -> Vec<Vec<(usize, f64
     groups
 }
 
+/// A mesh's stiffness law as it varies in time: mesh cycles per input radian, phase
+/// (cycles, mod 1) and shape.
+type LawKey<'s> = (f64, f64, &'s Shape);
+
 /// Two stiffness laws that vary in lockstep: the same mesh rate, phase (mod 1) and shape.
-fn same_law(a: &(f64, f64, &Shape), b: &(f64, f64, &Shape)) -> bool {
+fn same_law(a: &LawKey<'_>, b: &LawKey<'_>) -> bool {
     let dphase = (a.1 - b.1).rem_euclid(1.0);
     a.0 == b.0 && dphase.min(1.0 - dphase) < 1e-9 && a.2 == b.2
 }
@@ -1147,7 +1222,7 @@ fn lockstep_groups(
     seeds: &[&[f64]],
 ) -> (Vec<usize>, Vec<Vec<usize>>) {
     let mut groups: Vec<Vec<usize>> = Vec::new();
-    let mut keys: Vec<((f64, f64, &Shape), f64, f64, f64)> = Vec::new();
+    let mut keys: Vec<(LawKey<'_>, f64, f64, f64)> = Vec::new();
     for (m, mesh_law) in drive.laws.iter().enumerate() {
         let key = (
             (
@@ -1160,7 +1235,7 @@ fn lockstep_groups(
             sys.mesh_damping[m] / sys.mesh_mean[m],
         );
         let constant = matches!(mesh_law.shape, Shape::Constant);
-        let same = |k: &((f64, f64, &Shape), f64, f64, f64)| {
+        let same = |k: &(LawKey<'_>, f64, f64, f64)| {
             let law_same = if constant {
                 k.0.2 == key.0.2
             } else {
