@@ -21,7 +21,7 @@ use crate::model::{MeshKind, Model};
 use crate::output::campbell::{CampbellData, campbell_data, write_campbell};
 use crate::output::runup_plots::{
     DynamicFactorFigure, SpectrogramFigure, TrackFigure, TrackLine, write_dynamic_factor, write_spectrogram,
-    write_tracks,
+    write_tracks, write_waterfall,
 };
 use crate::pipeline::Study;
 
@@ -725,6 +725,9 @@ pub fn write_report(dir: &Path, report: &RunupReport) -> Result<Vec<PathBuf>, Ru
     for s in &report.spectrograms {
         let path = dir.join(format!("spectrogram-{}.png", slug(&s.channel)));
         write_spectrogram(&path, s)?;
+        files.push(path);
+        let path = dir.join(format!("waterfall-{}.png", slug(&s.channel)));
+        write_waterfall(&path, s)?;
         files.push(path);
     }
     let json = dir.join("report.json");

@@ -358,6 +358,7 @@ fn check_report(dir: &Path, files: &[PathBuf], r: &RunupReport) {
         "campbell.png",
         "order-tracks-bevel-mesh-pinion-wheel.png",
         "spectrogram-bevel-mesh-pinion-wheel.png",
+        "waterfall-bevel-mesh-pinion-wheel.png",
         "report.json",
         "report.md",
     ] {

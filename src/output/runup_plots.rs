@@ -1,6 +1,7 @@
 //! Run-up figures: order tracks (amplitude of each mesh order against input speed, peaks
-//! marked) and the spectrogram (waterfall seen from above: amplitude in dB against speed
-//! and frequency, with the order lines and natural frequencies overlaid). Drawn with
+//! marked), the spectrogram (waterfall seen from above: amplitude in dB against speed
+//! and frequency, with the order lines and natural frequencies overlaid) and the
+//! waterfall itself (the spectra stacked by speed). Drawn with
 //! plotters through the shared font and PNG helpers of [`super::plots`].
 
 use std::path::Path;
@@ -201,6 +202,117 @@ pub fn write_spectrogram(path: &Path, s: &SpectrogramFigure) -> Result<(), PlotE
                 .draw_series(std::iter::once(Text::new(
                     name.clone(),
                     (end - 0.005 * (x1 - x0), hz_per_rpm * end),
+                    style,
+                )))
+                .map_err(draw_err)?;
+        }
+        Ok(())
+    })
+}
+
+/// Speed slices drawn in a waterfall.
+pub const WATERFALL_SLICES: usize = 40;
+
+/// Writes the waterfall of a spectrogram's data, 1400 x 900 px: the spectra of
+/// [`WATERFALL_SLICES`] windows evenly spread over the run, each drawn at its input speed
+/// (the y axis) with its amplitude (linear, re the largest cell; floored at [`DB_RANGE`]
+/// dB below it) as height, the largest rising three slice spacings, nearer (lower-speed)
+/// slices hiding those behind; the order
+/// lines f = l r_e Omega overlaid and labelled at their top end, the natural frequencies
+/// as faint vertical lines.
+pub fn write_waterfall(path: &Path, s: &SpectrogramFigure) -> Result<(), PlotError> {
+    let (n_t, n_f) = (s.rpm.len(), s.frequency_hz.len());
+    if n_t < 2 || n_f < 2 || s.level_db.len() != n_t || s.level_db.iter().any(|r| r.len() != n_f) {
+        return Err(empty("waterfall"));
+    }
+    let (r0, r1) = (s.rpm[0].min(s.rpm[n_t - 1]), s.rpm[0].max(s.rpm[n_t - 1]));
+    let (f0, f1) = (s.frequency_hz[0], s.frequency_hz[n_f - 1]);
+    if !(r1 > r0 && f1 > f0) {
+        return Err(empty("waterfall"));
+    }
+    let count = WATERFALL_SLICES.min(n_t);
+    let picks: Vec<usize> = (0..count).map(|j| j * (n_t - 1) / (count - 1).max(1)).collect();
+    let spacing = (r1 - r0) / count as f64;
+    let rise = 3.0 * spacing;
+    let top = r1 + rise;
+    // Back (highest speed) to front: each slice's filled outline hides what lies behind.
+    let mut order: Vec<usize> = picks.clone();
+    order.sort_by(|a, b| s.rpm[*b].total_cmp(&s.rpm[*a]));
+    order.dedup();
+    render_png(path, (1400, 900), |area| {
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!(
+                    "Waterfall: {} (each spectrum's amplitude re the largest; the largest rises 3 slices)",
+                    s.channel
+                ),
+                font(20.0),
+            )
+            .margin(16)
+            .x_label_area_size(48)
+            .y_label_area_size(72)
+            .build_cartesian_2d(f0..f1, r0..top)
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .label_style(font(13.0))
+            .axis_desc_style(font(15.0))
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .x_desc("frequency [Hz]")
+            .y_desc("input speed [rpm] (spectra offset by their speed)")
+            .draw()
+            .map_err(draw_err)?;
+        for f in &s.natural_hz {
+            chart
+                .draw_series(LineSeries::new([(*f, r0), (*f, top)], GRID.mix(0.6).stroke_width(1)))
+                .map_err(draw_err)?;
+        }
+        for &i in &order {
+            let base = s.rpm[i];
+            // Linear amplitude, so that the peaks stand out of the floor.
+            let height = |db: f64| base + rise * 10f64.powf(db.max(-DB_RANGE) / 20.0).min(1.0);
+            let outline: Vec<(f64, f64)> = s
+                .frequency_hz
+                .iter()
+                .zip(&s.level_db[i])
+                .map(|(&f, &db)| (f, height(db)))
+                .collect();
+            let mut filled = outline.clone();
+            filled.push((f1, base));
+            filled.push((f0, base));
+            chart
+                .draw_series(std::iter::once(Polygon::new(filled, WHITE.filled())))
+                .map_err(draw_err)?;
+            chart
+                .draw_series(LineSeries::new(outline, PALETTE[0].stroke_width(1)))
+                .map_err(draw_err)?;
+        }
+        for (k, (name, hz_per_rpm)) in s.orders.iter().enumerate() {
+            if *hz_per_rpm <= 0.0 {
+                continue;
+            }
+            let end = r1.min(f1 / hz_per_rpm);
+            if end <= r0 {
+                continue;
+            }
+            let colour = PALETTE[1 + k % (PALETTE.len() - 1)];
+            chart
+                .draw_series(LineSeries::new(
+                    [(hz_per_rpm * r0, r0), (hz_per_rpm * end, end)],
+                    colour.stroke_width(2),
+                ))
+                .map_err(draw_err)?;
+            // Staggered above the line's end: low orders crowd together.
+            let style = TextStyle::from(font(12.0))
+                .color(&colour)
+                .pos(Pos::new(HPos::Center, VPos::Bottom));
+            let lift = (k % 4) as f64 * 0.7 * spacing;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    name.clone(),
+                    (hz_per_rpm * end, end + lift),
                     style,
                 )))
                 .map_err(draw_err)?;
