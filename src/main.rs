@@ -1081,13 +1081,12 @@ fn run_sweep(
         Err(e) => return Err(other(e)),
     };
     let files = runup::write_report(dir, &report).map_err(|e| CliError::Other(e.to_string()))?;
-    let matched = report.resonances.iter().filter(|r| r.matched.is_some()).count();
     outln!(
-        "{} critical speeds in range ({} suppressed by phasing); {} resonance peaks, {} matched to a mode",
+        "{} critical speeds in range ({} suppressed by phasing); {} resonance peaks: {}",
         report.critical_speeds.speeds.len(),
         report.critical_speeds.suppressed.len(),
         report.resonances.len(),
-        matched
+        report.peak_counts.describe()
     );
     if !report.resonances.is_empty() {
         outln!("\nLargest resonance peaks (all in report.md)\n");

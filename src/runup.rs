@@ -180,6 +180,9 @@ pub struct RunupReport {
     pub critical_speeds: CriticalSpeeds,
     pub channels: Vec<Channel>,
     pub resonances: Vec<Resonance>,
+    /// How many of the resonance peaks are matched to a mode, explained (modulation,
+    /// leakage: [`crate::analysis::resonance`]) or unexplained.
+    pub peak_counts: PeakCounts,
     /// The matched resonances as critical speeds, sorted by speed, with their amplification
     /// factors and separation margins to the operating range.
     pub speeds_to_avoid: Vec<CriticalSpeedMargin>,
@@ -191,6 +194,37 @@ pub struct RunupReport {
     pub spectrograms: Vec<SpectrogramFigure>,
     /// Wall time of the whole study without writing files (s).
     pub wall_s: f64,
+}
+
+/// The resonance peaks by what the report can say of them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct PeakCounts {
+    pub matched: usize,
+    pub explained: usize,
+    pub unexplained: usize,
+}
+
+impl PeakCounts {
+    pub fn of(resonances: &[Resonance]) -> Self {
+        let matched = resonances.iter().filter(|r| r.matched.is_some()).count();
+        let unexplained = resonances
+            .iter()
+            .filter(|r| r.matched.is_none() && r.flag.as_deref().is_none_or(|f| f.starts_with("unexplained")))
+            .count();
+        Self {
+            matched,
+            explained: resonances.len() - matched - unexplained,
+            unexplained,
+        }
+    }
+
+    /// "21 matched to a mode, 9 explained, 73 unexplained".
+    pub fn describe(&self) -> String {
+        format!(
+            "{} matched to a mode, {} explained (modulation or leakage), {} unexplained",
+            self.matched, self.explained, self.unexplained
+        )
+    }
 }
 
 const RAD_PER_RPM: f64 = std::f64::consts::PI / 30.0;
@@ -368,6 +402,7 @@ pub fn runup(study: &Study, options: &RunupOptions, observer: &mut dyn Observer)
         critical_speeds: crit,
         channels,
         speeds_to_avoid: separation_margin::margins(&resonances, options.operating_rpm),
+        peak_counts: PeakCounts::of(&resonances),
         resonances,
         notes,
         run: summary,
@@ -849,6 +884,16 @@ pub fn render_markdown(r: &RunupReport, files: &[PathBuf]) -> String {
         );
     }
     let _ = writeln!(s, "\n## Resonance peaks in the order tracks\n");
+    let _ = writeln!(
+        s,
+        "{} peaks: {}. A peak is matched to the nearest mode its meshes strain within 3 % (or half its -3 dB \
+         width); an unmatched one is explained only by a strongly strained mode (20 % of its strain energy in \
+         the meshes) that another order of the same mesh crosses at this speed (modulation) or that any mesh \
+         crosses at this speed and frequency (leakage), within the peak's own half width (0.5-3 %). Amplitudes \
+         are peak amplitudes of the order component.\n",
+        r.resonances.len(),
+        r.peak_counts.describe()
+    );
     let _ = writeln!(
         s,
         "| channel | order | rpm | f [Hz] | amplitude [{}] | -3 dB width [Hz] | mode | f_n [Hz] | diff [%] | class | mesh strain [%] | note |",

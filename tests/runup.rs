@@ -525,17 +525,13 @@ fn unmatched_peaks_are_flagged_with_their_mechanism() {
     assert!(
         flag.as_deref()
             .unwrap()
-            .starts_with("superharmonic/modulation: 2x bevel crosses mode"),
+            .starts_with("modulation: 2x bevel crosses mode"),
         "{flag:?}"
     );
-    // Twice the critical speed: the mesh frequency is 2 f_n, the principal parametric zone.
+    // Twice the critical speed: the mesh frequency is 2 f_n, the principal parametric zone,
+    // which responds at f_n (half the 1x order), not on the 1x track: not an explanation.
     let (_, flag) = classify_peak(&peak(2.0 * f_n / r), 0, 1, &modes, &c, &o);
-    assert!(
-        flag.as_deref()
-            .unwrap()
-            .starts_with("parametric: 1 x bevel mesh frequency = 2 f_n / 1"),
-        "{flag:?}"
-    );
+    assert!(flag.as_deref().unwrap().starts_with("unexplained"), "{flag:?}");
     // 0.7 x critical: nothing explains it.
     let (_, flag) = classify_peak(&peak(0.7 * f_n / r), 0, 1, &modes, &c, &o);
     assert!(flag.as_deref().unwrap().starts_with("unexplained"), "{flag:?}");
@@ -602,9 +598,11 @@ fn simulated_runup_resonates_only_at_crossings_the_phasing_rule_admits() {
     );
 }
 
-/// The reference's default run-up: every peak of at least 10 % of its channel's largest is
-/// matched to a mode that the meshes strain, or explained (parametric, superharmonic,
-/// combination); the largest peak of most channels (three in four) is matched directly.
+/// The reference's default run-up: of the peaks of at least 10 % of their channel's
+/// largest, at least half are matched to a mode that the meshes strain or explained
+/// (modulation, leakage; measured 19 of 34, against 22 % of random peaks, the test below),
+/// every match to a mode the meshes strain; the largest peak of most channels (three in
+/// four) is matched directly.
 /// (Not of every channel: stage 2's ring-planet mesh peaks hardest in its 2x stage-1
 /// order where the 1x stage-1 order crosses mode 18 and the 2x lands on stage 2's
 /// rotational mode 31, a modulation product; it is explained, not matched.)
@@ -613,7 +611,7 @@ fn reference_runup_peaks_are_matched_to_modes_or_explained() {
     let study = common::study_file("scenarios/bucket_wheel_excavator.toml");
     let options = RunupOptions::default();
     let report = runup::runup(&study, &options, &mut ()).unwrap();
-    let mut checked = 0;
+    let (mut checked, mut unexplained) = (0, 0);
     let (mut channels, mut largest_matched) = (0, 0);
     for channel in &report.channels {
         let peaks: Vec<_> = report.resonances.iter().filter(|r| r.channel == channel.name).collect();
@@ -634,13 +632,31 @@ fn reference_runup_peaks_are_matched_to_modes_or_explained() {
         {
             match (&r.matched, &r.flag) {
                 (Some(m), _) => assert!(m.mesh_strain_share >= options.min_mesh_strain_share, "{r:?}"),
-                (None, Some(flag)) => assert!(!flag.starts_with("unexplained"), "{r:?}"),
+                (None, Some(flag)) if flag.starts_with("unexplained") => {
+                    eprintln!(
+                        "unexplained: {} {}x {} at {:.0} rpm",
+                        r.channel, r.harmonic, r.excitation, r.peak.speed_rpm
+                    );
+                    unexplained += 1;
+                }
+                (None, Some(_)) => {}
                 (None, None) => panic!("peak neither matched nor flagged: {r:?}"),
             }
             checked += 1;
         }
     }
+    eprintln!("{checked} strong peaks, {unexplained} unexplained");
     assert!(checked >= 10, "only {checked} peaks checked");
+    assert!(
+        2 * unexplained <= checked,
+        "{unexplained} of {checked} strong peaks unexplained"
+    );
+    let counts = runup::PeakCounts::of(&report.resonances);
+    assert_eq!(counts, report.peak_counts);
+    assert_eq!(
+        counts.matched + counts.explained + counts.unexplained,
+        report.resonances.len()
+    );
     assert!(
         4 * largest_matched >= 3 * channels,
         "the largest peak is matched on {largest_matched} of {channels} channels"
@@ -971,4 +987,67 @@ fn an_integrator_fallback_is_reported_with_its_reason() {
     assert_eq!(record["integrator"], "Exact");
     assert_eq!(record["integrator_fallback"], "none");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Random peaks are mostly unexplained: the rules (a match within 3 % to a mode the
+/// meshes strain; modulation or leakage by a strongly strained mode within the peak's own
+/// half width) are strict enough that a peak at a random speed on a random order of the
+/// reference (300-1500 rpm, harmonics 1-3, a -3 dB width of 1 % of its frequency, as the
+/// default run-up measures them) is matched or explained in under 30 % of 2000 cases
+/// (measured 21.6 %: 19.9 % matched, the density of strained modes; 1.7 % explained),
+/// while the default run-up's strong peaks are in more than half (the test above).
+#[test]
+fn random_peaks_are_mostly_unexplained() {
+    use geardyn::analysis::resonance::{PeakOptions, TrackPeak, classify_peak};
+    let study = common::study_file("scenarios/bucket_wheel_excavator.toml");
+    let all = crit(&study, 3);
+    let modes = critical_speeds::distinct_modes(&study.modal);
+    // A fixed linear congruential sequence: the same peaks every run.
+    let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut uniform = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut matched, mut explained, n) = (0, 0, 2000);
+    let mut kinds = std::collections::BTreeMap::new();
+    for _ in 0..n {
+        let rpm = 300.0 + 1200.0 * uniform();
+        let excitation = ((uniform() * all.excitations.len() as f64) as usize).min(all.excitations.len() - 1);
+        let harmonic = 1 + ((uniform() * 3.0) as u32).min(2);
+        let rad_s = rpm * PI / 30.0;
+        let f = f64::from(harmonic) * all.excitations[excitation].mesh_hz_per_input_rad_s * rad_s;
+        let peak = TrackPeak {
+            t_s: 0.0,
+            speed_rad_s: rad_s,
+            speed_rpm: rpm,
+            frequency_hz: f,
+            amplitude: 1.0,
+            width_rpm: Some(0.01 * rpm),
+            width_hz: Some(0.01 * f),
+        };
+        match classify_peak(&peak, excitation, harmonic, &modes, &all, &PeakOptions::default()) {
+            (Some(_), _) => matched += 1,
+            (None, Some(flag)) if !flag.starts_with("unexplained") => {
+                explained += 1;
+                *kinds
+                    .entry(flag.split(':').next().unwrap_or("").to_string())
+                    .or_insert(0usize) += 1;
+            }
+            _ => {}
+        }
+    }
+    let share = |k: usize| k as f64 / n as f64;
+    eprintln!(
+        "random peaks: {:.1} % matched, {:.1} % explained, {:.1} % unexplained",
+        100.0 * share(matched),
+        100.0 * share(explained),
+        100.0 * share(n - matched - explained)
+    );
+    eprintln!("explained by: {kinds:?}");
+    assert!(
+        share(matched + explained) < 0.3,
+        "{matched} matched, {explained} explained of {n}"
+    );
 }

@@ -4,15 +4,19 @@
 //! f = l r_e Omega (r_e the mesh frequency per unit input speed). It is matched to the
 //! elastic mode nearest in frequency when within the tolerance (or half the peak's -3 dB
 //! width, if larger): a direct resonance, l f_mesh = f_n. Peaks that match no mode are
-//! flagged, with the first of these explanations that fits (derived here from the linear
-//! parametrically excited system; the instability zones as in Lin & Parker 2002, "Planetary
-//! gear parametric instability caused by mesh stiffness variation", J. Sound Vib. 249(1)):
-//! - another order j of a mesh meets a mode it strains, j r_a Omega = f_n (a critical speed
-//!   not hardly excited), and the mesh stiffness modulation carries that response into
-//!   order l (superharmonic / modulation);
-//! - parametric: k r_a Omega = 2 f_n / j (the j-th instability zone of harmonic k of the
-//!   mesh stiffness, Mathieu-type);
-//! - combination: l1 r_a Omega +- l2 r_b Omega = f_n for two different excitations.
+//! flagged, with the first of these explanations that fits, and only by a mode that the
+//! meshes strain strongly, within the peak's own half width (derived here from the linear
+//! parametrically excited system):
+//! - modulation: another order j of the same mesh meets that mode at this speed,
+//!   j r_e Omega = f_n, and the mesh's stiffness harmonics carry the resonance into order l;
+//! - leakage: any mesh's order meets that mode at this speed and at this peak's frequency,
+//!   inside the order's tracking window.
+//!
+//! Parametric zones (k r Omega = 2 f_n / j; Lin & Parker 2002, "Planetary gear parametric
+//! instability caused by mesh stiffness variation", J. Sound Vib. 249(1)) and combination
+//! resonances respond at f_n, a half order or a sum of two meshes' orders, not on one
+//! mesh's integer order: they explain no order-track peak (an instability is reported by
+//! [`super::instability`]). A random peak is then mostly unexplained (tests/runup.rs).
 
 use serde::Serialize;
 
@@ -154,14 +158,14 @@ pub struct Resonance {
     pub harmonic: u32,
     pub peak: TrackPeak,
     pub matched: Option<ModeMatch>,
-    /// For an unmatched peak: parametric, superharmonic, combination or unexplained.
+    /// For an unmatched peak: modulation, leakage or unexplained.
     pub flag: Option<String>,
 }
 
 /// Matches a peak of order `harmonic` of excitation `excitation` to the nearest mode that
 /// the exciting meshes strain (its crossing not hardly excited; `modes`: the elastic modes,
 /// one per multiple frequency). A peak near only modes those meshes hardly strain is not
-/// theirs: it gets a flag (superharmonic, parametric, combination or unexplained).
+/// theirs: it gets a flag (modulation, leakage or unexplained).
 pub fn classify_peak(
     peak: &TrackPeak,
     excitation: usize,
@@ -202,75 +206,67 @@ pub fn classify_peak(
             None,
         );
     }
-    (None, Some(explain(peak, crit, modes, options)))
+    (None, Some(explain(peak, excitation, harmonic, crit, options)))
 }
 
-/// The first explanation that fits an unmatched peak (see the module's list). Only modes
-/// that the exciting meshes strain (crossings not hardly excited) are candidates.
-fn explain(peak: &TrackPeak, crit: &CriticalSpeeds, modes: &[&Mode], o: &PeakOptions) -> String {
+/// Explanations use only crossings and modes that the exciting meshes strain this much
+/// (share of the mode's strain energy in those meshes): a weakly strained mode can be put
+/// near almost any frequency of a dense spectrum, a strongly strained one cannot (chosen
+/// here, with the random-peak test in tests/runup.rs).
+pub const EXPLAIN_MIN_STRAIN_SHARE: f64 = 0.2;
+
+/// Lowest relative tolerance of an explanation: the frequency resolution of the order
+/// tracks (about one window's speed change on the default run-up).
+pub const EXPLAIN_MIN_TOLERANCE: f64 = 0.005;
+
+/// The relative tolerance of an explanation of `peak`: its own half -3 dB width relative
+/// to its frequency (how well the peak locates itself), between
+/// [`EXPLAIN_MIN_TOLERANCE`] and the match tolerance; the match tolerance if unmeasured.
+pub fn explanation_tolerance(peak: &TrackPeak, o: &PeakOptions) -> f64 {
+    match peak.width_hz {
+        Some(w) if peak.frequency_hz > 0.0 => (0.5 * w / peak.frequency_hz).clamp(EXPLAIN_MIN_TOLERANCE, o.tolerance),
+        _ => o.tolerance,
+    }
+}
+
+/// The explanation of an unmatched peak of order `harmonic` of excitation `excitation`, if
+/// one fits (the module's list), within the peak's own tolerance
+/// ([`explanation_tolerance`]) and only by crossings of modes the meshes strain strongly
+/// ([`EXPLAIN_MIN_STRAIN_SHARE`]): a crossing of another order j of the same excitation at
+/// this speed (its stiffness harmonics carry that resonance into every order of the mesh:
+/// modulation), or of any excitation's order at this speed and at this peak's frequency
+/// (the resonance of another mesh inside this order's tracking window: leakage).
+/// Parametric zones and combination resonances are not offered: in the linear
+/// time-periodic model they respond at f_n (half orders, sums of mesh frequencies), not on
+/// an integer order of one mesh; growth in a zone is reported as an instability.
+fn explain(peak: &TrackPeak, excitation: usize, harmonic: u32, crit: &CriticalSpeeds, o: &PeakOptions) -> String {
     let w = peak.speed_rad_s;
-    let excited = |c: &&CriticalSpeed| !c.hardly_excited;
-    // Another (excitation, harmonic) crosses a strained mode at this speed.
-    if let Some(c) = crit
-        .speeds
-        .iter()
-        .filter(excited)
-        .filter(|c| (c.input_rad_s - w).abs() <= o.tolerance * c.input_rad_s)
-        .max_by(|a, b| a.mesh_strain_share.total_cmp(&b.mesh_strain_share))
-    {
+    let f = peak.frequency_hz;
+    let tolerance = explanation_tolerance(peak, o);
+    let strong = |c: &&CriticalSpeed| !c.hardly_excited && c.mesh_strain_share >= EXPLAIN_MIN_STRAIN_SHARE;
+    let at_speed = |c: &&CriticalSpeed| (c.input_rad_s - w).abs() <= tolerance * c.input_rad_s;
+    let best = |filter: &dyn Fn(&&CriticalSpeed) -> bool| {
+        crit.speeds
+            .iter()
+            .filter(strong)
+            .filter(at_speed)
+            .filter(|c| filter(c))
+            .max_by(|a, b| a.mesh_strain_share.total_cmp(&b.mesh_strain_share))
+    };
+    if let Some(c) = best(&|c| c.excitation == excitation && c.harmonic != harmonic) {
         return format!(
-            "superharmonic/modulation: {}x {} crosses mode {} ({:.1} Hz) at {:.0} rpm",
+            "modulation: {}x {} crosses mode {} ({:.1} Hz) at {:.0} rpm",
             c.harmonic, c.excitation_name, c.mode, c.frequency_hz, c.input_rpm
         );
     }
-    // Modes strained by each excitation's meshes.
-    let strained = |e: usize| -> Vec<&Mode> {
-        modes
-            .iter()
-            .copied()
-            .filter(|m| {
-                crit.speeds
-                    .iter()
-                    .chain(&crit.suppressed)
-                    .any(|c| c.excitation == e && c.mode == m.index && !c.hardly_excited)
-            })
-            .collect()
-    };
-    let near = |x: f64, fn_hz: f64| (x - fn_hz).abs() <= o.tolerance * fn_hz;
-    let orders = 1..=6u32;
-    for (i, e) in crit.excitations.iter().enumerate() {
-        let candidates = strained(i);
-        for k in orders.clone() {
-            let x = f64::from(k) * e.mesh_hz_per_input_rad_s * w;
-            for j in 1..=2u32 {
-                if let Some(m) = candidates.iter().find(|m| near(x, 2.0 * m.frequency_hz / f64::from(j))) {
-                    return format!(
-                        "parametric: {k} x {} mesh frequency = 2 f_n / {j} for mode {} ({:.1} Hz)",
-                        e.name, m.index, m.frequency_hz
-                    );
-                }
-            }
-        }
+    if let Some(c) = best(&|c| c.excitation != excitation && (c.frequency_hz - f).abs() <= tolerance * f) {
+        return format!(
+            "leakage: {}x {} crosses mode {} ({:.1} Hz) at {:.0} rpm, inside this order's window",
+            c.harmonic, c.excitation_name, c.mode, c.frequency_hz, c.input_rpm
+        );
     }
-    for (a, ea) in crit.excitations.iter().enumerate() {
-        for (b, eb) in crit.excitations.iter().enumerate().skip(a + 1) {
-            let mut candidates = strained(a);
-            candidates.extend(strained(b));
-            for la in orders.clone() {
-                for lb in orders.clone() {
-                    let fa = f64::from(la) * ea.mesh_hz_per_input_rad_s * w;
-                    let fb = f64::from(lb) * eb.mesh_hz_per_input_rad_s * w;
-                    for (x, sign) in [(fa + fb, '+'), ((fa - fb).abs(), '-')] {
-                        if let Some(m) = candidates.iter().find(|m| near(x, m.frequency_hz)) {
-                            return format!(
-                                "combination: {la} x {} {sign} {lb} x {} = mode {} ({:.1} Hz)",
-                                ea.name, eb.name, m.index, m.frequency_hz
-                            );
-                        }
-                    }
-                }
-            }
-        }
-    }
-    "unexplained: no strained mode at a mesh harmonic, parametric or combination frequency within tolerance".into()
+    format!(
+        "unexplained: no strongly strained mode crossed by another order of this mesh, or near this frequency, within {:.1} %",
+        100.0 * tolerance
+    )
 }
