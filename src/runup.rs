@@ -896,7 +896,7 @@ pub fn render_markdown(r: &RunupReport, files: &[PathBuf]) -> String {
     );
     let _ = writeln!(
         s,
-        "| channel | order | rpm | f [Hz] | amplitude [{}] | -3 dB width [Hz] | mode | f_n [Hz] | diff [%] | class | mesh strain [%] | note |",
+        "| channel | order | rpm | f [Hz] | peak amplitude [{}] | -3 dB width [Hz] | mode | f_n [Hz] | diff [%] | class | mesh strain [%] | note |",
         r.channels.first().map_or("", Channel::unit)
     );
     let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---|");
@@ -1069,7 +1069,7 @@ fn render_speeds_to_avoid(r: &RunupReport) -> String {
     }
     let _ = writeln!(
         s,
-        "| rpm | order | channel | mode | f_n [Hz] | amplitude [{}] | AF | margin [%] | required [%] | verdict |",
+        "| rpm | order | channel | mode | f_n [Hz] | peak amplitude [{}] | AF | margin [%] | required [%] | verdict |",
         r.channels.first().map_or("", Channel::unit)
     );
     let _ = writeln!(s, "|---:|---|---|---:|---:|---:|---:|---:|---:|---|");
@@ -1120,7 +1120,7 @@ pub fn render_top_resonances(r: &RunupReport, top: usize) -> String {
         "order",
         "rpm",
         "f [Hz]",
-        format!("amp. [{}]", r.channels.first().map_or("", Channel::unit)),
+        format!("peak [{}]", r.channels.first().map_or("", Channel::unit)),
         "mode",
         "f_n [Hz]",
         "diff %",

@@ -84,7 +84,7 @@ pub fn write_tracks(path: &Path, f: &TrackFigure) -> Result<(), PlotError> {
             .label_style(font(13.0))
             .axis_desc_style(font(15.0))
             .x_desc("input speed [rpm]")
-            .y_desc(format!("order amplitude [{}]", f.unit))
+            .y_desc(format!("order amplitude, peak [{}]", f.unit))
             .y_label_formatter(&|v| format!("{v:.1e}"))
             .draw()
             .map_err(draw_err)?;
@@ -243,7 +243,7 @@ pub fn write_waterfall(path: &Path, s: &SpectrogramFigure) -> Result<(), PlotErr
         let mut chart = ChartBuilder::on(area)
             .caption(
                 format!(
-                    "Waterfall: {} (each spectrum's amplitude re the largest; the largest rises 3 slices)",
+                    "Waterfall: {} (peak amplitude re the largest; the largest rises 3 slices)",
                     s.channel
                 ),
                 font(20.0),
@@ -339,7 +339,7 @@ fn draw_colour_bar(bar: &Area) -> Result<(), PlotError> {
         .y_label_formatter(&|v| format!("{v:.0}"))
         .label_style(font(12.0))
         .axis_desc_style(font(13.0))
-        .y_desc("amplitude [dB re largest]")
+        .y_desc("peak amplitude [dB re largest]")
         .draw()
         .map_err(draw_err)?;
     let steps = 120;
