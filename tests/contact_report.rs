@@ -167,6 +167,53 @@ fn nonlinear_run_up_reports_where_the_teeth_separate() {
     );
 }
 
+/// A transmission error outweighed by load: with the mean mesh stiffness and 2 um of static
+/// transmission error on every mesh as the only excitation, the dynamic mesh force is set by
+/// the transmission error, the static one by the load. At 4000 N m the bevel teeth separate
+/// near its critical speed (measured: 852-900 rpm, 21 impacts); at 4x the load the static
+/// deflection is four times larger and no tooth ever separates: no contact-loss range, no
+/// impact, no time in the backlash. (With the rectangular-wave stiffness the excitation is
+/// parametric and grows with the load: there a heavier load does not close the contact.)
+#[test]
+fn contact_loss_from_transmission_error_is_absent_at_four_times_the_load() {
+    use geardyn::dynamics::run::StiffnessModel;
+    let study = reference(ContactModel::Nonlinear);
+    let at = |torque_n_m: f64| RunupOptions {
+        stiffness: StiffnessModel::Constant,
+        ste_amplitude_m: 2e-6,
+        motor_torque_n_m: torque_n_m,
+        ..RunupOptions::default()
+    };
+    let losses = |report: &runup::RunupReport| -> Vec<_> {
+        report
+            .run
+            .contact
+            .by_speed
+            .ranges
+            .iter()
+            .filter(|r| r.kind == RangeKind::ContactLoss)
+            .cloned()
+            .collect()
+    };
+    let nominal = runup::runup(&study, &at(4000.0), &mut ()).unwrap();
+    let bevel = &nominal.run.contact.by_speed.meshes[0];
+    assert!(bevel.starts_with("bevel"));
+    let found = losses(&nominal);
+    assert!(
+        found
+            .iter()
+            .any(|r| r.meshes.contains(bevel) && r.from_rpm <= 900.0 && r.to_rpm >= 850.0),
+        "{found:?}"
+    );
+    assert!(nominal.run.contact.meshes[0].impacts.unwrap() > 0);
+    let heavy = runup::runup(&study, &at(16000.0), &mut ()).unwrap();
+    assert!(losses(&heavy).is_empty(), "{:?}", losses(&heavy));
+    for m in &heavy.run.contact.meshes {
+        assert_eq!(m.impacts, Some(0), "{m:?}");
+        assert_eq!(m.contact_loss_share, Some(0.0), "{m:?}");
+    }
+}
+
 /// `geardyn runup --direction both` (linear law: fast) writes a run-up into DIR/up, a
 /// run-down into DIR/down, and their comparison with both sweeps' order tracks on one plot.
 #[test]
