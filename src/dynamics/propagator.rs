@@ -250,9 +250,13 @@ pub struct Propagator<'a> {
     x: Vec<f64>,
     term: Vec<f64>,
     next: Vec<f64>,
-    /// Contact: the state at the start of a step, and the Taylor terms of a search.
+    /// Contact: the state at the start and the end of a step, and the Taylor terms of a
+    /// search with their event-function coefficients (workspace).
     start: Vec<f64>,
+    end: Vec<f64>,
     jet: Vec<f64>,
+    event_terms: Vec<f64>,
+    event_poly: Vec<f64>,
     pub stats: Stats,
     /// Work accounting (module doc): f . y at the first advance.
     origin: Option<f64>,
@@ -367,7 +371,10 @@ impl<'a> Propagator<'a> {
             term: vec![0.0; 2 * ld],
             next: vec![0.0; 2 * ld],
             start: vec![0.0; 2 * ld],
+            end: vec![0.0; 2 * ld],
             jet: Vec::new(),
+            event_terms: Vec::new(),
+            event_poly: Vec::new(),
             stats: Stats {
                 reachable_modes: r,
                 ..Stats::default()
@@ -525,14 +532,12 @@ impl<'a> Propagator<'a> {
     fn velocity_norm(&mut self, c: usize) -> f64 {
         let ld = self.ld;
         self.term.copy_from_slice(&self.x);
-        self.apply(c, 1.0);
-        // term = A_c x = [v; -K_c y - C_c v]; the acceleration adds g_c.
-        let config = &self.configs[c];
-        let (v, a) = self.term.split_at_mut(ld);
-        a.iter_mut().zip(&config.force).for_each(|(a, g)| *a += g);
-        let mut kv = vec![0.0; ld];
-        matvec_columns(&config.k, &v[..self.active.len()], &mut kv);
-        (dot(v, &kv).max(0.0) + dot(a, a)).sqrt()
+        // term = x' = A_c x + g_c = [v; a].
+        self.apply_forced(c, 1.0);
+        let (v, a) = self.term.split_at(ld);
+        let kv = &mut self.next[..ld];
+        matvec_columns(&self.configs[c].k, &v[..self.active.len()], kv);
+        (dot(v, kv).max(0.0) + dot(a, a)).sqrt()
     }
 
     /// The mesh stiffnesses the last interval was integrated with (`None` before the
@@ -680,8 +685,8 @@ impl<'a> Propagator<'a> {
             if left <= 1e-12 * h {
                 break;
             }
-            let step = if left >= h * (1.0 - 1e-9) { h.min(left) } else { left };
-            let step = if (left - step).abs() <= 1e-9 * h { left } else { step };
+            // Within 1e-9 h of a whole step, the rest is that step (rounding of t).
+            let step = if left > h * (1.0 + 1e-9) { h } else { left };
             self.start.copy_from_slice(&self.x);
             self.step_ends(true);
             self.propagate(c, step);
@@ -760,7 +765,7 @@ impl<'a> Propagator<'a> {
     /// end, as propagated) if there is none.
     fn search(&mut self, c: usize, h: f64) -> Option<(f64, usize, Boundary)> {
         let (r, ld) = (self.active.len(), self.ld);
-        let end = self.x.clone();
+        std::mem::swap(&mut self.x, &mut self.end);
         self.x.copy_from_slice(&self.start);
         let pieces = (self.configs[c].rho * h).ceil().max(1.0);
         let sigma = h / pieces;
@@ -768,18 +773,21 @@ impl<'a> Propagator<'a> {
         let n = 2 * ld;
         self.jet.resize((p + 1) * n, 0.0);
         let rows = self.contact.as_ref().expect("with the contact law").rows;
-        // Every group's d coefficients: qd[k * rows + g].
-        let mut qd = vec![0.0; (p + 1) * rows];
-        let mut q = vec![0.0; p + 1];
+        // Every group's d coefficients: qd[k * rows + g]; q one event function's.
+        let mut qd = std::mem::take(&mut self.event_terms);
+        let mut q = std::mem::take(&mut self.event_poly);
+        qd.resize((p + 1) * rows, 0.0);
+        q.resize(p + 1, 0.0);
+        let mut found = None;
         for piece in 0..pieces as usize {
             // The Taylor terms of the state over this piece: jet[k] = sigma^k / k! x^(k).
             self.jet[..n].copy_from_slice(&self.x);
             self.term.copy_from_slice(&self.x);
             for k in 1..=p {
-                self.apply(c, sigma / k as f64);
                 if k == 1 {
-                    let g = &self.configs[c].force;
-                    self.term[ld..].iter_mut().zip(g).for_each(|(t, g)| *t += sigma * g);
+                    self.apply_forced(c, sigma);
+                } else {
+                    self.apply(c, sigma / k as f64);
                 }
                 self.jet[k * n..(k + 1) * n].copy_from_slice(&self.term);
             }
@@ -823,11 +831,16 @@ impl<'a> Propagator<'a> {
             }
             if let Some((s, g, boundary)) = best {
                 self.stats.contact_events += 1;
-                return Some(((piece as f64 + s) * sigma, g, boundary));
+                found = Some(((piece as f64 + s) * sigma, g, boundary));
+                break;
             }
         }
-        self.x.copy_from_slice(&end);
-        None
+        if found.is_none() {
+            std::mem::swap(&mut self.x, &mut self.end);
+        }
+        self.event_terms = qd;
+        self.event_poly = q;
+        found
     }
 
     /// The earliest switch after `t` (+ `eps`). A mesh whose switch has been reached gets
@@ -852,15 +865,12 @@ impl<'a> Propagator<'a> {
     fn config_at(&mut self, drive: &MeshDrive, t: f64) -> usize {
         use super::generalized_alpha::Drive;
         drive.mesh_stiffness(t, &mut self.k_now);
-        let flanks: Vec<Flank> = match &self.contact {
-            Some(c) => c.tracker.flank.clone(),
-            None => vec![Flank::Drive; self.k_now.len()],
-        };
+        let flanks = self.contact.as_ref().map(|c| &c.tracker.flank[..]);
         let key: Vec<u64> = self
             .k_now
             .iter()
             .map(|k| k.to_bits())
-            .chain(flanks.iter().map(|f| *f as u64))
+            .chain(flanks.into_iter().flatten().map(|f| *f as u64))
             .collect();
         if let Some(&c) = self.index.get(&key) {
             return c;
@@ -873,6 +883,10 @@ impl<'a> Propagator<'a> {
             self.stats.cache_flushes += 1;
         }
         self.cache_bytes += bytes;
+        let flanks = match &self.contact {
+            Some(c) => c.tracker.flank.clone(),
+            None => vec![Flank::Drive; self.k_now.len()],
+        };
         let config = self.build(&self.k_now.clone(), flanks);
         if self.contact.is_some() && self.stats.configurations == 0 {
             // Steps short enough for the event test: rho h <= 2 (module doc).
@@ -1046,7 +1060,6 @@ impl<'a> Propagator<'a> {
     /// system [x; 1]' = [A_c g_c; 0 0] [x; 1]) by the truncated Taylor series, in sub-steps
     /// with rho dt <= 1.
     fn taylor(&mut self, c: usize, tau: f64, u: &mut [f64], forced: bool) {
-        let ld = self.ld;
         let rho = self.configs[c].rho;
         let substeps = (rho * tau).ceil().max(1.0);
         let dt = tau / substeps;
@@ -1054,10 +1067,10 @@ impl<'a> Propagator<'a> {
         for _ in 0..substeps as usize {
             self.term.copy_from_slice(u);
             for k in 1..=p {
-                self.apply(c, dt / k as f64);
                 if forced && k == 1 {
-                    let g = &self.configs[c].force;
-                    self.term[ld..].iter_mut().zip(g).for_each(|(t, g)| *t += dt * g);
+                    self.apply_forced(c, dt);
+                } else {
+                    self.apply(c, dt / k as f64);
                 }
                 u.iter_mut().zip(&self.term).for_each(|(a, t)| *a += t);
             }
@@ -1075,6 +1088,17 @@ impl<'a> Propagator<'a> {
             None => taylor_degree(x),
             Some(_) => (taylor_degree(x) + 1).max(2),
         }
+    }
+
+    /// term <- scale (A_c term + g_c): the first Taylor term of the affine system, whose
+    /// later terms are homogeneous ([`Propagator::apply`]).
+    fn apply_forced(&mut self, c: usize, scale: f64) {
+        self.apply(c, scale);
+        let g = &self.configs[c].force;
+        self.term[self.ld..]
+            .iter_mut()
+            .zip(g)
+            .for_each(|(t, g)| *t += scale * g);
     }
 
     /// term <- scale A_c term, A_c [y; v] = [v; -K_c y - C v].
