@@ -56,11 +56,7 @@ fn real_time_factor(contact: ContactModel, integrator: Integrator, duration_s: f
         let summary = run::run(&s.loaded.scenario, &s.model, &s.modal, &k, &settings, &mut r).unwrap();
         (summary, started.elapsed().as_secs_f64())
     };
-    let (summary, mut wall) = timed();
-    let repeats = ((2.0 / wall) as usize).min(9);
-    for _ in 0..repeats {
-        wall = wall.min(timed().1);
-    }
+    let (summary, wall) = common::best_wall(2.0, timed);
     (duration_s / wall, summary)
 }
 

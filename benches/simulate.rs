@@ -72,11 +72,7 @@ fn bevel_te_after(s: &Study, k: &Kinematics, settings: &RunSettings) -> (Vec<f64
         run::run(&s.loaded.scenario, &s.model, &s.modal, k, settings, &mut r).unwrap();
         (r, started.elapsed().as_secs_f64())
     };
-    let (r, mut wall) = timed();
-    let repeats = ((1.0 / wall) as usize).min(9);
-    for _ in 0..repeats {
-        wall = wall.min(timed().1);
-    }
+    let (r, wall) = common::best_wall(1.0, timed);
     // Samples are at k / rate: skip the first 0.1 s by index, not by a rounded time.
     let skip = (0.1 * settings.sample_rate_hz).round() as usize;
     let te = r.te_of(0).into_iter().skip(skip).collect();

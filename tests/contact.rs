@@ -61,6 +61,52 @@ fn closed_form_period(k: f64, f: f64, backlash: f64, amplitude: f64) -> f64 {
     t_drive + 2.0 * t_flight + t_back
 }
 
+/// The times at which the drive flanks separated (drive -> gap events).
+fn separations(tracker: &contact::ContactTracker) -> Vec<f64> {
+    tracker
+        .events
+        .iter()
+        .filter(|e| e.from == Flank::Drive && e.to == Flank::Gap)
+        .map(|e| e.t_s)
+        .collect()
+}
+
+/// Checks a free oscillation of [`closed_form_period`] started at rest at the top of its
+/// drive arc (x_s + A) and run for 20.5 periods: 21 separations and 41 impacts; the period
+/// between the first and last separation to `period_tolerance` relative; the first
+/// separation, a quarter turn plus arcsin(x_s / A) / w, to `first_tolerance_s`; the impact
+/// velocity on the drive flank, v_e (energy conservation), to `velocity_tolerance`.
+fn check_free_oscillation(
+    engine: &str,
+    tracker: &contact::ContactTracker,
+    w: f64,
+    (xs, amplitude, period): (f64, f64, f64),
+    (period_tolerance, first_tolerance_s, velocity_tolerance): (f64, f64, f64),
+) {
+    let separations = separations(tracker);
+    assert_eq!(separations.len(), 21, "{engine}: {} events", tracker.events.len());
+    assert_eq!(tracker.impacts[0], 41, "{engine}: two impacts per cycle");
+    let measured = (separations[20] - separations[0]) / 20.0;
+    let relative = (measured - period).abs() / period;
+    eprintln!(
+        "{engine}, x_s {xs:e}: period {period:.15e} s, measured {measured:.15e} s, relative {relative:.2e}; \
+         largest impact velocity {:.6} m/s",
+        tracker.max_impact_velocity_m_s[0]
+    );
+    assert!(
+        relative < period_tolerance,
+        "{engine}: period {measured} vs {period}: {relative:e}"
+    );
+    let first = (0.5 * PI + (xs / amplitude).asin()) / w;
+    assert!(
+        (separations[0] - first).abs() < first_tolerance_s,
+        "{engine}: {} vs {first}",
+        separations[0]
+    );
+    let ve = w * (amplitude * amplitude - xs * xs).sqrt();
+    assert!((tracker.max_impact_velocity_m_s[0] - ve).abs() < velocity_tolerance * ve);
+}
+
 /// The free piecewise-linear oscillator with contact loss has the closed-form period, to
 /// 1e-9 relative: with a preload (constant-acceleration flight) and without (constant
 /// velocity). The period is measured between drive-flank separations located by the
@@ -87,28 +133,7 @@ fn free_oscillation_has_the_closed_form_period() {
         let period = closed_form_period(k, f, backlash, amplitude);
         advance(&mut seg, &d, &mut s, 20.5 * period);
         let tracker = seg.contact().unwrap();
-        let separations: Vec<f64> = tracker
-            .events
-            .iter()
-            .filter(|e| e.from == Flank::Drive && e.to == Flank::Gap)
-            .map(|e| e.t_s)
-            .collect();
-        assert_eq!(separations.len(), 21, "{:?}", tracker.events.len());
-        assert_eq!(tracker.impacts[0], 41, "two impacts per cycle");
-        let measured = (separations[20] - separations[0]) / 20.0;
-        let relative = (measured - period).abs() / period;
-        eprintln!(
-            "x_s {xs:e}: period {period:.15e} s, measured {measured:.15e} s, relative {relative:.2e}; \
-             largest impact velocity {:.6} m/s",
-            tracker.max_impact_velocity_m_s[0]
-        );
-        assert!(relative < 1e-9, "period {measured} vs {period}: {relative:e}");
-        // The first separation, from the top of the arc: a quarter turn plus arcsin(x_s / A) / w.
-        let first = (0.5 * PI + (xs / amplitude).asin()) / w;
-        assert!((separations[0] - first).abs() < 1e-13, "{} vs {first}", separations[0]);
-        // The impact velocity on the drive flank is v_e (energy conservation).
-        let ve = w * (amplitude * amplitude - xs * xs).sqrt();
-        assert!((tracker.max_impact_velocity_m_s[0] - ve).abs() < 1e-9 * ve);
+        check_free_oscillation("dop853", tracker, w, (xs, amplitude, period), (1e-9, 1e-13, 1e-9));
     }
 }
 
@@ -144,22 +169,7 @@ fn exact_engine_has_the_closed_form_period() {
         let f = k * xs;
         let period = closed_form_period(k, f, backlash, amplitude);
         let tracker = exact_contact_run(k, f, backlash, xs + amplitude, period / 2.7, 20.5 * period);
-        let separations: Vec<f64> = tracker
-            .events
-            .iter()
-            .filter(|e| e.from == Flank::Drive && e.to == Flank::Gap)
-            .map(|e| e.t_s)
-            .collect();
-        assert_eq!(separations.len(), 21);
-        assert_eq!(tracker.impacts[0], 41, "two impacts per cycle");
-        let measured = (separations[20] - separations[0]) / 20.0;
-        let relative = (measured - period).abs() / period;
-        eprintln!("exact, x_s {xs:e}: period {period:.15e} s, relative error {relative:.2e}");
-        assert!(relative < 1e-12, "period {measured} vs {period}: {relative:e}");
-        let first = (0.5 * PI + (xs / amplitude).asin()) / w;
-        assert!((separations[0] - first).abs() < 1e-14, "{} vs {first}", separations[0]);
-        let ve = w * (amplitude * amplitude - xs * xs).sqrt();
-        assert!((tracker.max_impact_velocity_m_s[0] - ve).abs() < 1e-10 * ve);
+        check_free_oscillation("exact", &tracker, w, (xs, amplitude, period), (1e-12, 1e-14, 1e-10));
     }
 }
 
@@ -191,12 +201,7 @@ fn exact_engine_finds_a_grazing_contact_loss_inside_a_step() {
         );
     }
     let tracker = exact_contact_run(k, f, 1.0, xs + amplitude, sample, 10.75 * period);
-    let separations: Vec<f64> = tracker
-        .events
-        .iter()
-        .filter(|e| e.from == Flank::Drive && e.to == Flank::Gap)
-        .map(|e| e.t_s)
-        .collect();
+    let separations = separations(&tracker);
     assert_eq!(separations.len(), 11, "{:?}", tracker.events);
     assert_eq!(tracker.impacts[0], 11);
     let measured = (separations[10] - separations[0]) / 10.0;

@@ -23,3 +23,15 @@ pub fn reference() -> (Study, Kinematics) {
     let k = Kinematics::new(&study.model, &study.modal).unwrap();
     (study, k)
 }
+
+/// Runs `timed` (which returns its result and its wall time, s) once, then again as many
+/// times as fit in about `budget_s` (at most 9 more): the first result and the best wall
+/// time (the machine may be shared).
+pub fn best_wall<T>(budget_s: f64, mut timed: impl FnMut() -> (T, f64)) -> (T, f64) {
+    let (result, mut wall) = timed();
+    let repeats = ((budget_s / wall) as usize).min(9);
+    for _ in 0..repeats {
+        wall = wall.min(timed().1);
+    }
+    (result, wall)
+}

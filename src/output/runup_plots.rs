@@ -126,18 +126,31 @@ fn colormap(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
+/// A closed range (lowest, highest).
+type Span = (f64, f64);
+
+impl SpectrogramFigure {
+    /// The speed range (rpm, lowest first: run-downs have decreasing speeds) and the
+    /// frequency range (Hz) of a drawable figure: at least 2 x 2 cells, consistent sizes,
+    /// both ranges of nonzero width; else `what` has nothing to draw.
+    fn extent(&self, what: &str) -> Result<(Span, Span), PlotError> {
+        let (n_t, n_f) = (self.rpm.len(), self.frequency_hz.len());
+        if n_t < 2 || n_f < 2 || self.level_db.len() != n_t || self.level_db.iter().any(|r| r.len() != n_f) {
+            return Err(empty(what));
+        }
+        let (x0, x1) = (self.rpm[0].min(self.rpm[n_t - 1]), self.rpm[0].max(self.rpm[n_t - 1]));
+        let (y0, y1) = (self.frequency_hz[0], self.frequency_hz[n_f - 1]);
+        if !(x1 > x0 && y1 > y0) {
+            return Err(empty(what));
+        }
+        Ok(((x0, x1), (y0, y1)))
+    }
+}
+
 /// Writes the spectrogram, 1400 x 850 px.
 pub fn write_spectrogram(path: &Path, s: &SpectrogramFigure) -> Result<(), PlotError> {
+    let ((x0, x1), (y0, y1)) = s.extent("spectrogram")?;
     let (n_t, n_f) = (s.rpm.len(), s.frequency_hz.len());
-    if n_t < 2 || n_f < 2 || s.level_db.len() != n_t || s.level_db.iter().any(|r| r.len() != n_f) {
-        return Err(empty("spectrogram"));
-    }
-    // Run-downs have decreasing speeds: the axis runs from the lowest to the highest.
-    let (x0, x1) = (s.rpm[0].min(s.rpm[n_t - 1]), s.rpm[0].max(s.rpm[n_t - 1]));
-    let (y0, y1) = (s.frequency_hz[0], s.frequency_hz[n_f - 1]);
-    if !(x1 > x0 && y1 > y0) {
-        return Err(empty("spectrogram"));
-    }
     render_png(path, (1400, 850), |whole| {
         let (area, bar) = whole.split_horizontally(1280);
         let area = &area;
@@ -221,22 +234,15 @@ pub const WATERFALL_SLICES: usize = 40;
 /// lines f = l r_e Omega overlaid and labelled at their top end, the natural frequencies
 /// as faint vertical lines.
 pub fn write_waterfall(path: &Path, s: &SpectrogramFigure) -> Result<(), PlotError> {
-    let (n_t, n_f) = (s.rpm.len(), s.frequency_hz.len());
-    if n_t < 2 || n_f < 2 || s.level_db.len() != n_t || s.level_db.iter().any(|r| r.len() != n_f) {
-        return Err(empty("waterfall"));
-    }
-    let (r0, r1) = (s.rpm[0].min(s.rpm[n_t - 1]), s.rpm[0].max(s.rpm[n_t - 1]));
-    let (f0, f1) = (s.frequency_hz[0], s.frequency_hz[n_f - 1]);
-    if !(r1 > r0 && f1 > f0) {
-        return Err(empty("waterfall"));
-    }
+    let ((r0, r1), (f0, f1)) = s.extent("waterfall")?;
+    let n_t = s.rpm.len();
     let count = WATERFALL_SLICES.min(n_t);
-    let picks: Vec<usize> = (0..count).map(|j| j * (n_t - 1) / (count - 1).max(1)).collect();
     let spacing = (r1 - r0) / count as f64;
     let rise = 3.0 * spacing;
     let top = r1 + rise;
-    // Back (highest speed) to front: each slice's filled outline hides what lies behind.
-    let mut order: Vec<usize> = picks.clone();
+    // Evenly spread windows, back (highest speed) to front: each slice's filled outline
+    // hides what lies behind.
+    let mut order: Vec<usize> = (0..count).map(|j| j * (n_t - 1) / (count - 1).max(1)).collect();
     order.sort_by(|a, b| s.rpm[*b].total_cmp(&s.rpm[*a]));
     order.dedup();
     render_png(path, (1400, 900), |area| {
