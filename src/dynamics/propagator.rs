@@ -1286,21 +1286,25 @@ fn lockstep_groups(
         for group in &groups {
             let columns: Vec<Vec<f64>> = group.iter().map(|&m| column(m)).collect();
             let top = columns.iter().flatten().fold(0.0f64, |a, x| a.max(x.abs()));
+            // Positions in `group`; a part's first member is its lead.
             let mut parts: Vec<Vec<usize>> = Vec::new();
-            for (j, &m) in group.iter().enumerate() {
+            for j in 0..group.len() {
                 let equal = |p: &Vec<usize>| {
-                    let lead = group.iter().position(|&x| x == p[0]).expect("a member");
-                    columns[lead]
+                    columns[p[0]]
                         .iter()
                         .zip(&columns[j])
                         .all(|(a, b)| (a - b).abs() <= 1e-9 * top)
                 };
                 match parts.iter().position(equal) {
-                    Some(p) => parts[p].push(m),
-                    None => parts.push(vec![m]),
+                    Some(p) => parts[p].push(j),
+                    None => parts.push(vec![j]),
                 }
             }
-            split.extend(parts);
+            split.extend(
+                parts
+                    .into_iter()
+                    .map(|p| p.into_iter().map(|j| group[j]).collect::<Vec<_>>()),
+            );
         }
         if split.len() == groups.len() {
             return (active, groups);
