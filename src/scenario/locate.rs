@@ -1,59 +1,51 @@
 //! From a field path to its line and column in the scenario's TOML text.
 //!
-//! Uses the `toml` crate's spanned document. A field that is absent (a required value
-//! left out, or a default that does not fit) is located at the nearest enclosing table
-//! that is present, so the user still lands in the right place.
+//! Uses the parsed [`Document`], which keeps every value's offset. A field that is absent
+//! (a required value left out, or a default that does not fit) is located at the nearest
+//! enclosing table that is present, so the user still lands in the right place.
 
-use toml::de::{DeTable, DeValue};
-
+use super::document::{Document, Shape};
 use super::error::Location;
 use super::path::{FieldPath, Segment};
 
 /// A scenario's text parsed once, to locate any number of field paths in it: each lookup
-/// costs the path's depth (and a binary search for the line), not a parse of the file.
+/// costs the entries on the path's tables (and a binary search for the line), not a parse
+/// of the file.
 pub struct Locator<'s> {
     source: &'s str,
-    /// The document and its span; `None` when the text is not TOML.
-    root: Option<(std::ops::Range<usize>, DeValue<'s>)>,
+    /// The document; `None` when the text is not TOML.
+    document: Option<Document<'s>>,
     /// Byte offset of the start of every line.
     line_starts: Vec<usize>,
 }
 
 impl<'s> Locator<'s> {
     pub fn new(source: &'s str) -> Self {
-        let root = DeTable::parse(source).ok().map(|root| {
-            let span = root.span();
-            (span, DeValue::Table(root.into_inner()))
-        });
         let line_starts = std::iter::once(0)
             .chain(source.match_indices('\n').map(|(i, _)| i + 1))
             .collect();
         Self {
             source,
-            root,
+            document: Document::parse(source).ok(),
             line_starts,
         }
     }
 
-    /// The span (byte range) of the deepest present prefix of `path`.
-    pub fn span_of(&self, path: &FieldPath) -> Option<std::ops::Range<usize>> {
-        let (root_span, root) = self.root.as_ref()?;
-        let mut current = root;
-        let mut best = root_span.clone();
+    /// The byte offset of the deepest present prefix of `path`.
+    pub fn offset_of(&self, path: &FieldPath) -> Option<usize> {
+        let document = self.document.as_ref()?;
+        let mut current = document.root();
         for segment in &path.0 {
             let next = match segment {
-                Segment::Key(k) => current.get(k.as_str()),
-                Segment::Index(i) => current.get(*i),
+                Segment::Key(k) => document.get(current, k),
+                Segment::Index(i) => document.index(current, *i),
             };
             match next {
-                Some(value) => {
-                    best = value.span();
-                    current = value.get_ref();
-                }
+                Some(value) => current = value,
                 None => break,
             }
         }
-        Some(best)
+        Some(document.offset(current))
     }
 
     /// 1-based line and column (in characters; a leading byte-order mark is not one) of
@@ -66,14 +58,14 @@ impl<'s> Locator<'s> {
 
     /// Location of a field path, if the source is TOML at all.
     pub fn locate(&self, path: &FieldPath) -> Option<Location> {
-        self.span_of(path).map(|span| self.line_column(span.start))
+        self.offset_of(path).map(|at| self.line_column(at))
     }
 }
 
-/// The span (byte range) of the deepest present prefix of `path` (parses `source`; use a
+/// The byte offset of the deepest present prefix of `path` (parses `source`; use a
 /// [`Locator`] for more than one path).
-pub fn span_of(source: &str, path: &FieldPath) -> Option<std::ops::Range<usize>> {
-    Locator::new(source).span_of(path)
+pub fn offset_of(source: &str, path: &FieldPath) -> Option<usize> {
+    Locator::new(source).offset_of(path)
 }
 
 /// 1-based line and column of byte `offset` in `source`.
@@ -112,38 +104,51 @@ pub fn locate(source: &str, path: &FieldPath) -> Option<Location> {
 }
 
 /// The path of the field at byte `offset`: names the field a type error, an unknown key
-/// or a missing key sits in. Table spans cover only their headers, so the search takes,
-/// at each level, the last entry that starts at or before `offset`.
+/// or a missing key sits in. A table's entries are searched for the last one that starts at
+/// or before `offset` (a table starts at its header, an entry at its key), level by level.
 pub fn path_at(source: &str, offset: usize) -> Option<FieldPath> {
-    let root = DeTable::parse(source).ok()?;
+    let document = Document::parse(source).ok()?;
+    Some(path_in(&document, offset))
+}
+
+/// [`path_at`] in a parsed document.
+pub fn path_in(document: &Document<'_>, offset: usize) -> FieldPath {
     let mut path = FieldPath::root();
-    let root = DeValue::Table(root.into_inner());
-    // Borrowed level by level: the cost is the entries on the path, not copies of subtrees.
-    let mut current = &root;
+    let mut current = document.root();
     loop {
-        let next = match current {
-            DeValue::Table(table) => table
-                .iter()
-                .map(|(k, v)| (path.key(k.get_ref()), v, k.span().start.min(v.span().start)))
+        let next = match document.shape(current) {
+            Shape::Table(id) => document
+                .children(id)
+                .map(|child| {
+                    let start = match document.shape(document.value(child)) {
+                        Shape::Table(_) => document.node(child).at as usize,
+                        _ => document.key_offset(child).unwrap_or(document.node(child).at as usize),
+                    };
+                    let key = document.key(child).unwrap_or_default();
+                    (path.key(&key), document.value(child), start)
+                })
                 .filter(|entry| entry.2 <= offset)
                 .max_by_key(|entry| entry.2),
-            DeValue::Array(array) => array
-                .iter()
+            Shape::NodeArray(_) | Shape::TextArray(_) => document
+                .elements(current)
                 .enumerate()
-                .map(|(i, v)| (path.index(i), v, v.span().start))
+                .map(|(i, value)| (path.index(i), value, document.offset(value)))
                 .filter(|entry| entry.2 <= offset)
                 .max_by_key(|entry| entry.2),
-            _ => None,
+            Shape::Scalar { .. } => None,
         };
         let Some((next_path, value, entry_start)) = next else {
-            return Some(path);
+            return path;
         };
-        if !matches!(value.get_ref(), DeValue::Table(_) | DeValue::Array(_)) {
+        if matches!(document.shape(value), Shape::Scalar { .. }) {
             // A scalar: the field itself if the offset is on its line, else its table.
-            let same_line = source.get(entry_start..offset).is_some_and(|text| !text.contains('\n'));
-            return Some(if same_line { next_path } else { path });
+            let same_line = document
+                .text
+                .get(entry_start..offset)
+                .is_some_and(|text| !text.contains('\n'));
+            return if same_line { next_path } else { path };
         }
         path = next_path;
-        current = value.get_ref();
+        current = value;
     }
 }

@@ -3,6 +3,7 @@
 //! [`load_file`] reads, parses ([`schema`]) and validates ([`validate`]) a scenario and
 //! locates every problem in the file ([`locate`]). No physics lives here.
 
+pub mod document;
 pub mod error;
 pub mod locate;
 pub mod path;
@@ -171,6 +172,22 @@ fn forbidden_character(text: &str) -> Option<(usize, char)> {
     None
 }
 
+/// The scenario in `source`'s text, or the first syntax or type error, located and with
+/// the field it sits in.
+fn parse(source: &Source) -> Result<Scenario, ScenarioError> {
+    let located = |at: usize, field: Option<FieldPath>, message: String| ScenarioError::Syntax {
+        file: source.file.clone(),
+        location: Some(locate::line_column(&source.text, at)),
+        field: field.filter(|p| !p.0.is_empty()),
+        message,
+    };
+    let doc = document::Document::parse(&source.text).map_err(|e| located(e.at, None, e.message))?;
+    document::de::from_document(&doc).map_err(|e| {
+        let at = e.at.unwrap_or(0);
+        located(at, Some(locate::path_in(&doc, at)), e.message)
+    })
+}
+
 /// The embedded reference scenario.
 pub fn load_reference() -> Result<Loaded, ScenarioError> {
     load_str(Path::new(REFERENCE_FILE), REFERENCE_TOML.to_string())
@@ -223,18 +240,7 @@ pub fn load_str(file: &Path, text: String) -> Result<Loaded, ScenarioError> {
             message,
         });
     }
-    let scenario: Scenario = toml::from_str(&source.text).map_err(|e| {
-        let start = e.span().map(|s| s.start);
-        let field = start
-            .and_then(|at| locate::path_at(&source.text, at))
-            .filter(|p| !p.0.is_empty());
-        ScenarioError::Syntax {
-            file: source.file.clone(),
-            location: start.map(|at| locate::line_column(&source.text, at)),
-            field,
-            message: e.message().trim_end().to_string(),
-        }
-    })?;
+    let scenario = parse(&source)?;
     let findings = validate::validate(&scenario);
     if !findings.errors.is_empty() {
         return Err(source.invalid(findings.errors));

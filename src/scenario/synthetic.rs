@@ -9,7 +9,10 @@ use super::schema::{Coupling, Scenario};
 
 /// `stages` planetary stages of `planets` planets behind the reference bevel stage.
 pub fn planetary_chain(stages: usize, planets: u32) -> Scenario {
-    let reference: Scenario = toml::from_str(super::REFERENCE_TOML).expect("the embedded reference parses");
+    let reference: Scenario = super::document::Document::parse(super::REFERENCE_TOML)
+        .ok()
+        .and_then(|doc| super::document::de::from_document(&doc).ok())
+        .expect("the embedded reference parses");
     let template = reference.stages[1].clone();
     let mut scenario = reference.clone();
     scenario.name = format!("synthetic: bevel + {stages} stages of {planets} planets");

@@ -1,0 +1,344 @@
+//! Text to [`Document`]: the lines of a TOML file (table headers, `key = value`, comments),
+//! the values (scalars, arrays, inline tables), and TOML 1.0's rules on tables: a table is
+//! defined once, by its header or by dotted keys, an inline table or a value is closed, and
+//! `[[name]]` appends to an array of tables.
+//!
+//! Every key is found through a hash map from (table, key), so a table of many keys or
+//! many headers costs linear time; the map is dropped when the parse ends.
+
+use std::borrow::Cow;
+use std::collections::HashMap;
+
+use super::lex::{self, SyntaxError};
+use super::{Document, Kind, NONE, Node, NodeId, Origin};
+
+/// Parses a whole text.
+pub fn parse(text: &str) -> Result<Document<'_>, SyntaxError> {
+    if text.len() >= NONE as usize {
+        return Err(SyntaxError::new(0, "the text is 4 GiB or more: expected a scenario file"));
+    }
+    let root = Node {
+        at: 0,
+        key: NONE,
+        next: NONE,
+        first: NONE,
+        last: NONE,
+        kind: Kind::Table(Origin::Root),
+    };
+    let mut parser = Parser {
+        text,
+        bytes: text.as_bytes(),
+        nodes: vec![root],
+        keys: HashMap::new(),
+    };
+    parser.lines()?;
+    Ok(Document {
+        text,
+        nodes: parser.nodes,
+    })
+}
+
+struct Parser<'s> {
+    text: &'s str,
+    bytes: &'s [u8],
+    nodes: Vec<Node>,
+    /// The child of a table under a decoded key.
+    keys: HashMap<(NodeId, Cow<'s, str>), NodeId>,
+}
+
+/// One part of a dotted key: where it is and its decoded name.
+struct Segment<'s> {
+    at: usize,
+    name: Cow<'s, str>,
+}
+
+impl<'s> Parser<'s> {
+    /// The file line by line: a header, a `key = value`, or nothing, then a comment or not,
+    /// then the line's end.
+    fn lines(&mut self) -> Result<(), SyntaxError> {
+        let mut table: NodeId = 0;
+        let mut at = if self.text.starts_with('\u{feff}') { 3 } else { 0 };
+        loop {
+            at = lex::skip_blanks(self.bytes, at);
+            let after = match self.bytes.get(at) {
+                None => return Ok(()),
+                Some(b'#' | b'\n' | b'\r') => "",
+                Some(b'[') => {
+                    (table, at) = self.header(at)?;
+                    " after the table header"
+                }
+                Some(_) => {
+                    at = self.key_value(table, at, 0)?;
+                    " after the value (one `key = value` per line)"
+                }
+            };
+            at = lex::skip_blanks(self.bytes, at);
+            if self.bytes.get(at) == Some(&b'#') {
+                at = lex::comment_end(self.bytes, at);
+            }
+            match lex::line_end(self.bytes, at) {
+                Some(next) => at = next,
+                None if at == self.bytes.len() => return Ok(()),
+                None => {
+                    return Err(SyntaxError::new(
+                        at,
+                        format!("expected the end of the line{after}, found {}", lex::found(self.bytes, at)),
+                    ));
+                }
+            }
+        }
+    }
+
+    /// `[a.b]` or `[[a.b]]` at `at`: the table it opens and the offset past it.
+    fn header(&mut self, at: usize) -> Result<(NodeId, usize), SyntaxError> {
+        let array = self.bytes.get(at + 1) == Some(&b'[');
+        let (segments, end) = self.dotted_key(at + if array { 2 } else { 1 })?;
+        let close = if array { "]]" } else { "]" };
+        if !self.bytes[end..].starts_with(close.as_bytes()) {
+            return Err(SyntaxError::new(
+                end,
+                format!(
+                    "expected `{close}` to close the table header, found {}",
+                    lex::found(self.bytes, end)
+                ),
+            ));
+        }
+        let table = self.define_table(at, &segments, array)?;
+        Ok((table, end + close.len()))
+    }
+
+    /// The table a header names: its parents are entered (made if absent, the last element
+    /// of an array of tables), the last part is defined (or appended to its array).
+    fn define_table(&mut self, header: usize, segments: &[Segment<'s>], array: bool) -> Result<NodeId, SyntaxError> {
+        let (last, parents) = segments.split_last().expect("a dotted key has a part");
+        let mut table = 0;
+        for (depth, segment) in parents.iter().enumerate() {
+            table = match self.child(table, segment) {
+                None => self.add(table, Some(segment), Kind::Table(Origin::Implicit), header),
+                Some(child) => match self.nodes[child as usize].kind {
+                    Kind::Table(Origin::Inline) | Kind::Text | Kind::InlineArray => {
+                        return Err(self.conflict(segment.at, &segments[..=depth], child, "a table to add a table to"));
+                    }
+                    Kind::Table(_) => child,
+                    Kind::ArrayOfTables => self.nodes[child as usize].last,
+                },
+            };
+        }
+        let header_kind = Kind::Table(Origin::Header);
+        match self.child(table, last) {
+            None if array => {
+                let tables = self.add(table, Some(last), Kind::ArrayOfTables, header);
+                Ok(self.add(tables, None, header_kind, header))
+            }
+            None => Ok(self.add(table, Some(last), header_kind, header)),
+            Some(tables) if array && self.nodes[tables as usize].kind == Kind::ArrayOfTables => {
+                Ok(self.add(tables, None, header_kind, header))
+            }
+            Some(implicit) if !array && self.nodes[implicit as usize].kind == Kind::Table(Origin::Implicit) => {
+                let node = &mut self.nodes[implicit as usize];
+                node.kind = header_kind;
+                node.at = header as u32;
+                Ok(implicit)
+            }
+            Some(existing) => Err(self.conflict(
+                header,
+                segments,
+                existing,
+                if array {
+                    "a new name for this array of tables"
+                } else {
+                    "each table's header once (write all its keys under the first one)"
+                },
+            )),
+        }
+    }
+
+    /// `key = value` at `at` in `table` (a dotted key makes or enters the tables of its
+    /// parts): the offset past the value.
+    fn key_value(&mut self, table: NodeId, at: usize, depth: usize) -> Result<usize, SyntaxError> {
+        let (segments, end) = self.dotted_key(at)?;
+        if self.bytes.get(end) != Some(&b'=') {
+            let name = dotted_name(&segments);
+            return Err(SyntaxError::new(
+                end,
+                format!(
+                    "expected `=` after the key `{name}`, found {}",
+                    lex::found(self.bytes, end)
+                ),
+            ));
+        }
+        let (last, parents) = segments.split_last().expect("a dotted key has a part");
+        let mut table = table;
+        for (depth, segment) in parents.iter().enumerate() {
+            table = match self.child(table, segment) {
+                None => self.add(table, Some(segment), Kind::Table(Origin::Dotted), segment.at),
+                Some(child) if self.nodes[child as usize].kind == Kind::Table(Origin::Dotted) => child,
+                Some(child) => {
+                    return Err(self.conflict(
+                        segment.at,
+                        &segments[..=depth],
+                        child,
+                        "a dotted key to extend only a table made by dotted keys",
+                    ));
+                }
+            };
+        }
+        if let Some(existing) = self.child(table, last) {
+            return Err(self.conflict(last.at, &segments, existing, "each key once in a table"));
+        }
+        let value = lex::skip_blanks(self.bytes, end + 1);
+        self.value(table, Some(last), value, depth)
+    }
+
+    /// The parts of the dotted key at `at` (blanks allowed around it and its dots), and the
+    /// offset past it and the blanks that follow.
+    fn dotted_key(&self, at: usize) -> Result<(Vec<Segment<'s>>, usize), SyntaxError> {
+        let mut segments = Vec::new();
+        let mut at = lex::skip_blanks(self.bytes, at);
+        loop {
+            let end = lex::key_end(self.bytes, at)?;
+            segments.push(Segment {
+                at,
+                name: lex::key_value(self.text, at),
+            });
+            at = lex::skip_blanks(self.bytes, end);
+            if self.bytes.get(at) != Some(&b'.') {
+                return Ok((segments, at));
+            }
+            at = lex::skip_blanks(self.bytes, at + 1);
+        }
+    }
+
+    /// The value at `at`, added to `parent` under `key` (or as an array's element): the
+    /// offset past it.
+    fn value(&mut self, parent: NodeId, key: Option<&Segment<'s>>, at: usize, depth: usize) -> Result<usize, SyntaxError> {
+        if depth > lex::MAX_DEPTH {
+            return Err(lex::too_deep(at));
+        }
+        match self.bytes.get(at) {
+            Some(b'{') => {
+                let table = self.add(parent, key, Kind::Table(Origin::Inline), at);
+                self.inline_table(table, at, depth)
+            }
+            Some(b'[') => match lex::plain_value_end(self.bytes, at)? {
+                Some(end) => {
+                    self.add(parent, key, Kind::Text, at);
+                    Ok(end)
+                }
+                None => {
+                    let array = self.add(parent, key, Kind::InlineArray, at);
+                    self.inline_array(array, at, depth)
+                }
+            },
+            _ => {
+                let (end, _) = lex::scalar_end(self.bytes, at)?;
+                self.add(parent, key, Kind::Text, at);
+                Ok(end)
+            }
+        }
+    }
+
+    /// `{ key = value, ... }` on one line, its `{` at `at`: the offset past its `}`.
+    fn inline_table(&mut self, table: NodeId, at: usize, depth: usize) -> Result<usize, SyntaxError> {
+        let mut at = lex::skip_blanks(self.bytes, at + 1);
+        if self.bytes.get(at) == Some(&b'}') {
+            return Ok(at + 1);
+        }
+        loop {
+            at = self.key_value(table, at, depth + 1)?;
+            at = lex::skip_blanks(self.bytes, at);
+            match self.bytes.get(at) {
+                Some(b',') => {
+                    at = lex::skip_blanks(self.bytes, at + 1);
+                    if self.bytes.get(at) == Some(&b'}') {
+                        return Err(SyntaxError::new(
+                            at,
+                            "expected a key after `,`, found `}`: an inline table takes no comma after its last value",
+                        ));
+                    }
+                }
+                Some(b'}') => return Ok(at + 1),
+                _ => {
+                    return Err(SyntaxError::new(
+                        at,
+                        format!(
+                            "expected `,` or `}}` after a value of the inline table, found {} (an inline table \
+                             stays on one line; write a long one as a [table])",
+                            lex::found(self.bytes, at)
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+
+    /// `[ value, ... ]` that holds an inline table, its `[` at `at`: each value a node.
+    fn inline_array(&mut self, array: NodeId, at: usize, depth: usize) -> Result<usize, SyntaxError> {
+        let (mut at, mut first) = (at + 1, true);
+        loop {
+            match lex::array_next(self.bytes, at, first)? {
+                lex::ArrayStep::End(end) => return Ok(end),
+                lex::ArrayStep::Item(item) => {
+                    at = self.value(array, None, item, depth + 1)?;
+                    first = false;
+                }
+            }
+        }
+    }
+
+    /// The child of `table` named by `segment`.
+    fn child(&self, table: NodeId, segment: &Segment<'s>) -> Option<NodeId> {
+        self.keys.get(&(table, segment.name.clone())).copied()
+    }
+
+    /// A new node at `at`, the last child of `parent`, named by `key`.
+    fn add(&mut self, parent: NodeId, key: Option<&Segment<'s>>, kind: Kind, at: usize) -> NodeId {
+        let id = self.nodes.len() as NodeId;
+        self.nodes.push(Node {
+            at: at as u32,
+            key: key.map_or(NONE, |k| k.at as u32),
+            next: NONE,
+            first: NONE,
+            last: NONE,
+            kind,
+        });
+        let last = self.nodes[parent as usize].last;
+        if last == NONE {
+            self.nodes[parent as usize].first = id;
+        } else {
+            self.nodes[last as usize].next = id;
+        }
+        self.nodes[parent as usize].last = id;
+        if let Some(key) = key {
+            self.keys.insert((parent, key.name.clone()), id);
+        }
+        id
+    }
+
+    /// The error for `segments` naming `existing`, which cannot be what they ask for.
+    fn conflict(&self, at: usize, segments: &[Segment<'s>], existing: NodeId, expected: &str) -> SyntaxError {
+        let node = &self.nodes[existing as usize];
+        let what = match node.kind {
+            Kind::Text | Kind::InlineArray => "a value",
+            Kind::ArrayOfTables => "an array of tables",
+            Kind::Table(Origin::Inline) => "an inline table",
+            Kind::Table(Origin::Dotted) => "a table made by dotted keys",
+            Kind::Table(_) => "a table",
+        };
+        let first = node.key.min(node.at) as usize;
+        let line = self.bytes[..first.min(self.bytes.len())].iter().filter(|&&b| b == b'\n').count() + 1;
+        SyntaxError::new(
+            at,
+            format!(
+                "`{}` is already {what} (line {line}): expected {expected}",
+                dotted_name(segments)
+            ),
+        )
+    }
+}
+
+/// A dotted key as the messages write it.
+fn dotted_name(segments: &[Segment<'_>]) -> String {
+    let parts: Vec<&str> = segments.iter().map(|s| s.name.as_ref()).collect();
+    parts.join(".")
+}
