@@ -16,7 +16,8 @@ fn not_toml() {
     let text = edited(LIN_PARKER, "planets = 3\n", "planets = 3\nfoo = [1,\n");
     assert_eq!(
         reject(&text),
-        "bad.toml:27:6: unexpected `=` in array, expected value, `]`"
+        "bad.toml:27:1: `held` is not a value: expected a number, true, false, a date, or a string in quotes \
+         (\"held\") (in the array opened at line 26, column 7)"
     );
 }
 

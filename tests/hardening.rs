@@ -55,7 +55,8 @@ fn bearing_stiffness_beyond_any_gearbox() {
     );
     assert_eq!(
         reject(&text),
-        "bad.toml:60:13: field `stage[0].carrier.bearing.u_n_per_m`: floating-point number overflowed"
+        "bad.toml:60:13: field `stage[0].carrier.bearing.u_n_per_m`: `1.8e308` is beyond the largest \
+         double-precision number (1.7976931348623157e308): expected a finite number"
     );
 }
 
@@ -348,7 +349,10 @@ fn bytes_that_are_not_text() {
     let path = write("json.toml", b"{\"name\": \"gearbox\"}\n");
     assert_eq!(
         load(&path),
-        format!("{}:1:1: invalid key-value pair, expected key", path.display())
+        format!(
+            "{}:1:1: expected a key (letters, digits, `_` and `-`, or a quoted string), found `{{`",
+            path.display()
+        )
     );
     // A UTF-8 byte-order mark is allowed, and not counted as a column.
     let mut bom = "\u{feff}".to_string();

@@ -97,7 +97,14 @@ impl<'de> de::Deserializer<'de> for ValueDeserializer<'_, 'de> {
                         Some(n) => visitor.visit_i64(n),
                         None => Err(de::Error::custom("integer out of range")),
                     },
-                    ScalarKind::Float => visitor.visit_f64(lex::float_value(token)),
+                    ScalarKind::Float => match lex::float_value(token) {
+                        x if x.is_infinite() && !token.ends_with(b"inf") => Err(de::Error::custom(format!(
+                            "`{}` is beyond the largest double-precision number (1.7976931348623157e308): expected \
+                             a finite number",
+                            String::from_utf8_lossy(token)
+                        ))),
+                        x => visitor.visit_f64(x),
+                    },
                     ScalarKind::Boolean => visitor.visit_bool(token == b"true"),
                     ScalarKind::Datetime => Err(de::Error::invalid_type(Unexpected::Other("date or time"), &visitor)),
                 }

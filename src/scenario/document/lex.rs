@@ -162,6 +162,16 @@ fn bare_kind(text: &[u8], at: usize, end: usize) -> Result<ScalarKind, SyntaxErr
             ),
         )
     };
+    if token[0].is_ascii_alphabetic() && !matches!(token, b"true" | b"false" | b"inf" | b"nan") {
+        return Err(SyntaxError::new(
+            at,
+            format!(
+                "`{}` is not a value: expected a number, true, false, a date, or a string in quotes (\"{}\")",
+                String::from_utf8_lossy(token),
+                String::from_utf8_lossy(token)
+            ),
+        ));
+    }
     match token {
         b"true" | b"false" => return Ok(ScalarKind::Boolean),
         b"inf" | b"+inf" | b"-inf" | b"nan" | b"+nan" | b"-nan" => return Ok(ScalarKind::Float),

@@ -220,16 +220,19 @@ impl<'s> Parser<'s> {
                 let table = self.add(parent, key, Kind::Table(Origin::Inline), at);
                 self.inline_table(table, at, depth)
             }
-            Some(b'[') => match lex::plain_value_end(self.bytes, at)? {
-                Some(end) => {
-                    self.add(parent, key, Kind::Text, at);
-                    Ok(end)
-                }
-                None => {
-                    let array = self.add(parent, key, Kind::InlineArray, at);
-                    self.inline_array(array, at, depth)
-                }
-            },
+            Some(b'[') => {
+                let end = match lex::plain_value_end(self.bytes, at).map_err(|e| self.in_array(e, at))? {
+                    Some(end) => {
+                        self.add(parent, key, Kind::Text, at);
+                        end
+                    }
+                    None => {
+                        let array = self.add(parent, key, Kind::InlineArray, at);
+                        self.inline_array(array, at, depth).map_err(|e| self.in_array(e, at))?
+                    }
+                };
+                Ok(end)
+            }
             _ => {
                 let (end, _) = lex::scalar_end(self.bytes, at)?;
                 self.add(parent, key, Kind::Text, at);
@@ -284,6 +287,19 @@ impl<'s> Parser<'s> {
                 }
             }
         }
+    }
+
+    /// An error inside the array opened at `at`, told where the array opened (an array not
+    /// closed makes the error show lines later); said once, for the innermost array.
+    fn in_array(&self, mut error: SyntaxError, at: usize) -> SyntaxError {
+        const OPENED: &str = " (in the array opened at line";
+        if !error.message.contains(OPENED) {
+            let line_start = self.bytes[..at].iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+            let line = self.bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+            let column = self.text[line_start..at].chars().count() + 1;
+            error.message.push_str(&format!("{OPENED} {line}, column {column})"));
+        }
+        error
     }
 
     /// The child of `table` named by `segment`.
