@@ -236,7 +236,10 @@ impl<'de> MapAccess<'de> for Entries<'_, 'de> {
             return Ok(None);
         };
         self.value = Some(child);
-        let at = self.document.key_offset(child).unwrap_or(self.document.node(child).at as usize);
+        let at = self
+            .document
+            .key_offset(child)
+            .unwrap_or(self.document.node(child).at as usize);
         let key = self.document.key(child).unwrap_or_default();
         let result = match key {
             Cow::Borrowed(s) => seed.deserialize(BorrowedStrDeserializer::<Error>::new(s)),
@@ -246,7 +249,10 @@ impl<'de> MapAccess<'de> for Entries<'_, 'de> {
     }
 
     fn next_value_seed<V: DeserializeSeed<'de>>(&mut self, seed: V) -> Result<V::Value, Error> {
-        let child = self.value.take().ok_or_else(|| de::Error::custom("a value was read before its key"))?;
+        let child = self
+            .value
+            .take()
+            .ok_or_else(|| de::Error::custom("a value was read before its key"))?;
         seed.deserialize(ValueDeserializer {
             document: self.document,
             value: self.document.value(child),

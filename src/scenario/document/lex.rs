@@ -1,4 +1,4 @@
-//! The tokens of TOML 1.0 (<https://toml.io/en/v1.0.0>): where each ends, whether it is
+//! The tokens of TOML 1.1 (<https://toml.io/en/v1.1.0>): where each ends, whether it is
 //! well formed, and its decoded value. The parser checks every token once with these
 //! functions; the deserializer decodes a value's token again when it reads it, so the
 //! document stores offsets, never copies of the text.
@@ -55,7 +55,10 @@ pub fn skip_blank_lines(text: &[u8], mut at: usize) -> usize {
 
 /// The offset of the line end (or the text's end) that ends the comment at `at`.
 pub fn comment_end(text: &[u8], at: usize) -> usize {
-    text[at..].iter().position(|&b| b == b'\n' || b == b'\r').map_or(text.len(), |p| at + p)
+    text[at..]
+        .iter()
+        .position(|&b| b == b'\n' || b == b'\r')
+        .map_or(text.len(), |p| at + p)
 }
 
 /// The offset past the line end at `at`, if one is there (`\n` or `\r\n`).
@@ -84,9 +87,11 @@ pub fn key_end(text: &[u8], at: usize) -> Result<usize, SyntaxError> {
             }
             string_end(text, at)
         }
-        Some(&b) if is_bare_key_byte(b) => {
-            Ok(at + text[at..].iter().position(|&b| !is_bare_key_byte(b)).unwrap_or(text.len() - at))
-        }
+        Some(&b) if is_bare_key_byte(b) => Ok(at
+            + text[at..]
+                .iter()
+                .position(|&b| !is_bare_key_byte(b))
+                .unwrap_or(text.len() - at)),
         _ => Err(SyntaxError::new(
             at,
             format!(
@@ -140,12 +145,15 @@ fn bare_end(text: &[u8], at: usize) -> usize {
             .unwrap_or(text.len() - from)
     };
     let end = run(at);
-    let is_date = end - at == 10 && text[at..end].iter().enumerate().all(|(i, b)| match i {
-        4 | 7 => *b == b'-',
-        _ => b.is_ascii_digit(),
-    });
+    let is_date = end - at == 10
+        && text[at..end].iter().enumerate().all(|(i, b)| match i {
+            4 | 7 => *b == b'-',
+            _ => b.is_ascii_digit(),
+        });
     let time_follows = text.get(end) == Some(&b' ')
-        && text.get(end + 1..end + 4).is_some_and(|t| t[0].is_ascii_digit() && t[1].is_ascii_digit() && t[2] == b':');
+        && text
+            .get(end + 1..end + 4)
+            .is_some_and(|t| t[0].is_ascii_digit() && t[1].is_ascii_digit() && t[2] == b':');
     if is_date && time_follows { run(end + 1) } else { end }
 }
 
@@ -185,38 +193,55 @@ fn bare_kind(text: &[u8], at: usize, end: usize) -> Result<ScalarKind, SyntaxErr
             Err(bad("date or time"))
         };
     }
-    if let Some(rest) = token.strip_prefix(b"0x").or(token.strip_prefix(b"0o")).or(token.strip_prefix(b"0b")) {
+    if let Some(rest) = token
+        .strip_prefix(b"0x")
+        .or(token.strip_prefix(b"0o"))
+        .or(token.strip_prefix(b"0b"))
+    {
         let radix = match token[1] {
             b'x' => 16,
             b'o' => 8,
             _ => 2,
         };
         return if digits_with_underscores(rest, |b| char::from(b).is_digit(radix)) {
-            integer_value(token).map(|_| ScalarKind::Integer).ok_or_else(|| out_of_range(at, token))
+            integer_value(token)
+                .map(|_| ScalarKind::Integer)
+                .ok_or_else(|| out_of_range(at, token))
         } else {
             Err(bad("integer"))
         };
     }
     let unsigned = token.strip_prefix(b"+").or(token.strip_prefix(b"-")).unwrap_or(token);
-    let int_end = unsigned.iter().position(|&b| b == b'.' || b == b'e' || b == b'E').unwrap_or(unsigned.len());
+    let int_end = unsigned
+        .iter()
+        .position(|&b| b == b'.' || b == b'e' || b == b'E')
+        .unwrap_or(unsigned.len());
     let (int_part, rest) = unsigned.split_at(int_end);
     if !digits_with_underscores(int_part, |b| b.is_ascii_digit()) || (int_part.len() > 1 && int_part[0] == b'0') {
         return Err(bad("number"));
     }
     if rest.is_empty() {
-        return integer_value(token).map(|_| ScalarKind::Integer).ok_or_else(|| out_of_range(at, token));
+        return integer_value(token)
+            .map(|_| ScalarKind::Integer)
+            .ok_or_else(|| out_of_range(at, token));
     }
     let (fraction, exponent) = match rest.iter().position(|&b| b == b'e' || b == b'E') {
         Some(e) => (&rest[..e], Some(&rest[e + 1..])),
         None => (rest, None),
     };
     let fraction_ok = fraction.is_empty()
-        || fraction.strip_prefix(b".").is_some_and(|f| digits_with_underscores(f, |b| b.is_ascii_digit()));
+        || fraction
+            .strip_prefix(b".")
+            .is_some_and(|f| digits_with_underscores(f, |b| b.is_ascii_digit()));
     let exponent_ok = exponent.is_none_or(|e| {
         let e = e.strip_prefix(b"+").or(e.strip_prefix(b"-")).unwrap_or(e);
         digits_with_underscores(e, |b| b.is_ascii_digit())
     });
-    if fraction_ok && exponent_ok { Ok(ScalarKind::Float) } else { Err(bad("number")) }
+    if fraction_ok && exponent_ok {
+        Ok(ScalarKind::Float)
+    } else {
+        Err(bad("number"))
+    }
 }
 
 fn out_of_range(at: usize, token: &[u8]) -> SyntaxError {
@@ -264,12 +289,12 @@ pub fn float_value(token: &[u8]) -> f64 {
     }
 }
 
-/// RFC 3339 as TOML takes it: `YYYY-MM-DD`, `HH:MM:SS[.frac]`, or the date, `T`, `t` or a
-/// space, the time and an optional `Z`, `z` or `+HH:MM` / `-HH:MM`.
+/// RFC 3339 as TOML takes it: `YYYY-MM-DD`, `HH:MM[:SS[.frac]]` (seconds optional since
+/// TOML 1.1), or the date, `T`, `t` or a space, the time and an optional `Z`, `z` or
+/// `+HH:MM` / `-HH:MM`.
 fn valid_datetime(token: &[u8]) -> bool {
     fn number(s: &[u8], range: std::ops::RangeInclusive<u32>) -> bool {
-        s.iter().all(u8::is_ascii_digit)
-            && range.contains(&s.iter().fold(0u32, |n, &d| n * 10 + u32::from(d - b'0')))
+        s.iter().all(u8::is_ascii_digit) && range.contains(&s.iter().fold(0u32, |n, &d| n * 10 + u32::from(d - b'0')))
     }
     fn date(s: &[u8]) -> bool {
         s.len() == 10 && s[4] == b'-' && s[7] == b'-' && number(&s[..4], 0..=9999) && number(&s[5..7], 1..=12) && {
@@ -288,13 +313,15 @@ fn valid_datetime(token: &[u8]) -> bool {
         }
     }
     fn time(s: &[u8]) -> bool {
-        s.len() >= 8
+        s.len() >= 5
             && s[2] == b':'
-            && s[5] == b':'
             && number(&s[..2], 0..=23)
             && number(&s[3..5], 0..=59)
-            && number(&s[6..8], 0..=60)
-            && (s.len() == 8 || (s[8] == b'.' && s.len() > 9 && s[9..].iter().all(u8::is_ascii_digit)))
+            && (s.len() == 5
+                || (s.len() >= 8
+                    && s[5] == b':'
+                    && number(&s[6..8], 0..=60)
+                    && (s.len() == 8 || (s[8] == b'.' && s.len() > 9 && s[9..].iter().all(u8::is_ascii_digit)))))
     }
     if token.len() == 10 && token[4] == b'-' {
         return date(token);
@@ -302,11 +329,14 @@ fn valid_datetime(token: &[u8]) -> bool {
     if token.len() >= 3 && token[2] == b':' {
         return time(token);
     }
-    if token.len() < 19 || !matches!(token[10], b'T' | b't' | b' ') || !date(&token[..10]) {
+    if token.len() < 16 || !matches!(token[10], b'T' | b't' | b' ') || !date(&token[..10]) {
         return false;
     }
     let rest = &token[11..];
-    let time_len = rest.iter().position(|&b| matches!(b, b'Z' | b'z' | b'+' | b'-')).unwrap_or(rest.len());
+    let time_len = rest
+        .iter()
+        .position(|&b| matches!(b, b'Z' | b'z' | b'+' | b'-'))
+        .unwrap_or(rest.len());
     let (clock, offset) = rest.split_at(time_len);
     time(clock)
         && match offset {
@@ -342,7 +372,10 @@ pub fn array_next(text: &[u8], at: usize, first: bool) -> Result<ArrayStep, Synt
             _ => {
                 return Err(SyntaxError::new(
                     at,
-                    format!("expected `,` or `]` after a value of the array, found {}", found(text, at)),
+                    format!(
+                        "expected `,` or `]` after a value of the array, found {}",
+                        found(text, at)
+                    ),
                 ));
             }
         }
@@ -447,15 +480,24 @@ pub fn string_end(text: &[u8], at: usize) -> Result<usize, SyntaxError> {
 fn escape_end(text: &[u8], at: usize, multi_line: bool) -> Result<usize, SyntaxError> {
     let bad = |message: String| Err(SyntaxError::new(at, message));
     match text.get(at + 1) {
-        Some(b'b' | b't' | b'n' | b'f' | b'r' | b'"' | b'\\') => Ok(at + 2),
-        Some(&u @ (b'u' | b'U')) => {
-            let len = if u == b'u' { 4 } else { 8 };
-            let hex = text.get(at + 2..at + 2 + len).filter(|h| h.iter().all(u8::is_ascii_hexdigit));
+        Some(b'b' | b't' | b'n' | b'f' | b'r' | b'e' | b'"' | b'\\') => Ok(at + 2),
+        Some(&u @ (b'x' | b'u' | b'U')) => {
+            let len = match u {
+                b'x' => 2,
+                b'u' => 4,
+                _ => 8,
+            };
+            let hex = text
+                .get(at + 2..at + 2 + len)
+                .filter(|h| h.iter().all(u8::is_ascii_hexdigit));
             match hex.and_then(|h| u32::from_str_radix(std::str::from_utf8(h).ok()?, 16).ok()) {
                 Some(code) if char::from_u32(code).is_some() => Ok(at + 2 + len),
-                Some(code) => bad(format!("\\{} escape U+{code:X} is not a Unicode scalar value", char::from(u))),
+                Some(code) => bad(format!(
+                    "\\{} escape U+{code:X} is not a Unicode scalar value",
+                    char::from(u)
+                )),
                 None => bad(format!(
-                    "expected {len} hexadecimal digits after \\{}, e.g. \\u00E9",
+                    "expected {len} hexadecimal digits after \\{}, e.g. \\xE9, \\u00E9",
                     char::from(u)
                 )),
             }
@@ -485,7 +527,7 @@ fn skip_blank_lines_only(text: &[u8], mut at: usize) -> usize {
 fn unknown_escape(text: &[u8], at: usize) -> String {
     let escaped = std::str::from_utf8(&text[at + 1..]).ok().and_then(|s| s.chars().next());
     format!(
-        "unknown escape \\{}: expected \\b \\t \\n \\f \\r \\\" \\\\ \\uXXXX or \\UXXXXXXXX (write a backslash as \\\\, \
+        "unknown escape \\{}: expected \\b \\t \\n \\f \\r \\e \\\" \\\\ \\xHH \\uXXXX or \\UXXXXXXXX (write a backslash as \\\\, \
          or use a 'literal string')",
         escaped.map_or(String::new(), String::from)
     )
@@ -531,11 +573,18 @@ pub fn string_value(text: &str, at: usize) -> Cow<'_, str> {
             Some(b'n') => (Some('\n'), 2),
             Some(b'f') => (Some('\u{c}'), 2),
             Some(b'r') => (Some('\r'), 2),
+            Some(b'e') => (Some('\u{1b}'), 2),
             Some(b'"') => (Some('"'), 2),
             Some(b'\\') => (Some('\\'), 2),
-            Some(u @ (b'u' | b'U')) => {
-                let len = if u == b'u' { 4 } else { 8 };
-                let code = content.get(at + 2..at + 2 + len).and_then(|h| u32::from_str_radix(h, 16).ok());
+            Some(u @ (b'x' | b'u' | b'U')) => {
+                let len = match u {
+                    b'x' => 2,
+                    b'u' => 4,
+                    _ => 8,
+                };
+                let code = content
+                    .get(at + 2..at + 2 + len)
+                    .and_then(|h| u32::from_str_radix(h, 16).ok());
                 (code.and_then(char::from_u32), 2 + len)
             }
             _ => (None, skip_blank_lines_only(content_bytes, at + 1) - at),
@@ -556,7 +605,11 @@ pub fn found(text: &[u8], at: usize) -> String {
             let c = std::str::from_utf8(&text[at..])
                 .ok()
                 .and_then(|s| s.chars().next())
-                .or_else(|| String::from_utf8_lossy(&text[at..(at + 4).min(text.len())]).chars().next())
+                .or_else(|| {
+                    String::from_utf8_lossy(&text[at..(at + 4).min(text.len())])
+                        .chars()
+                        .next()
+                })
                 .unwrap_or('?');
             format!("`{c}`")
         }
@@ -568,9 +621,15 @@ mod tests {
     use super::*;
 
     fn kind(token: &str) -> Result<ScalarKind, String> {
-        scalar_end(token.as_bytes(), 0).map_err(|e| e.message).and_then(|(end, kind)| {
-            if end == token.len() { Ok(kind) } else { Err(format!("ended at {end}")) }
-        })
+        scalar_end(token.as_bytes(), 0)
+            .map_err(|e| e.message)
+            .and_then(|(end, kind)| {
+                if end == token.len() {
+                    Ok(kind)
+                } else {
+                    Err(format!("ended at {end}"))
+                }
+            })
     }
 
     #[test]
@@ -594,12 +653,32 @@ mod tests {
             ("1979-05-27T07:32:00Z", ScalarKind::Datetime),
             ("1979-05-27 07:32:00-07:00", ScalarKind::Datetime),
             ("2000-02-29t00:00:00.5", ScalarKind::Datetime),
+            ("1979-05-27T07:32", ScalarKind::Datetime),
+            ("07:32", ScalarKind::Datetime),
         ] {
             assert_eq!(kind(token), Ok(expected), "{token}");
         }
         for token in [
-            "01", "1__0", "_1", "1_", "1.", ".5", "1e", "+0x1", "0xG", "1.2.3", "tru", "1979-13-01", "1999-02-29",
-            "24:00:00", "1979-05-27T07:32", "9223372036854775808", "1e_5", "nan1",
+            "01",
+            "1__0",
+            "_1",
+            "1_",
+            "1.",
+            ".5",
+            "1e",
+            "+0x1",
+            "0xG",
+            "1.2.3",
+            "tru",
+            "1979-13-01",
+            "1999-02-29",
+            "24:00:00",
+            "1979-05-27T07",
+            "07:3",
+            "07:32:0",
+            "9223372036854775808",
+            "1e_5",
+            "nan1",
         ] {
             assert!(kind(token).is_err(), "{token} was accepted");
         }
@@ -614,6 +693,7 @@ mod tests {
         let cases = [
             (r#""plain""#, "plain"),
             (r#""tab\tand \"quotes\" \u00E9 \U0001F600""#, "tab\tand \"quotes\" é 😀"),
+            (r#""\e[0m \xE9""#, "\u{1b}[0m é"),
             ("'C:\\path'", "C:\\path"),
             ("\"\"\"\nfirst\nsecond\"\"\"", "first\nsecond"),
             ("\"\"\"joined \\\n    here\"\"\"", "joined here"),
@@ -624,7 +704,14 @@ mod tests {
             assert_eq!(kind(token), Ok(ScalarKind::String), "{token}");
             assert_eq!(string_value(token, 0), expected, "{token}");
         }
-        for token in ["\"open", "\"bad \\q\"", "\"\\u12\"", "\"\\uD800\"", "\"two\nlines\"", "'''open"] {
+        for token in [
+            "\"open",
+            "\"bad \\q\"",
+            "\"\\u12\"",
+            "\"\\uD800\"",
+            "\"two\nlines\"",
+            "'''open",
+        ] {
             assert!(kind(token).is_err(), "{token} was accepted");
         }
     }

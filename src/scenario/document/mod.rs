@@ -9,7 +9,7 @@
 //! deserialized ([`de`]). Keys and strings are decoded when read, so nothing of the text is
 //! copied. `cargo bench --bench parser_memory` measures the peak.
 //!
-//! The grammar is TOML 1.0 (<https://toml.io/en/v1.0.0>), all of it: [`lex`] has the tokens,
+//! The grammar is TOML 1.1 (<https://toml.io/en/v1.1.0>), all of it: [`lex`] has the tokens,
 //! [`parse`] the tables (headers, arrays of tables, dotted keys, inline tables) and the rules
 //! on defining a table twice. Every syntax error has the offset it is at and says what was
 //! expected.
@@ -41,7 +41,7 @@ pub enum Kind {
     Table(Origin),
 }
 
-/// How a table was defined: the rules on extending it depend on it (TOML 1.0, "Table").
+/// How a table was defined: the rules on extending it depend on it (TOML 1.1, "Table").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Origin {
     Root,

@@ -1,5 +1,5 @@
 //! Text to [`Document`]: the lines of a TOML file (table headers, `key = value`, comments),
-//! the values (scalars, arrays, inline tables), and TOML 1.0's rules on tables: a table is
+//! the values (scalars, arrays, inline tables), and TOML's rules on tables: a table is
 //! defined once, by its header or by dotted keys, an inline table or a value is closed, and
 //! `[[name]]` appends to an array of tables.
 //!
@@ -15,7 +15,10 @@ use super::{Document, Kind, NONE, Node, NodeId, Origin};
 /// Parses a whole text.
 pub fn parse(text: &str) -> Result<Document<'_>, SyntaxError> {
     if text.len() >= NONE as usize {
-        return Err(SyntaxError::new(0, "the text is 4 GiB or more: expected a scenario file"));
+        return Err(SyntaxError::new(
+            0,
+            "the text is 4 GiB or more: expected a scenario file",
+        ));
     }
     let root = Node {
         at: 0,
@@ -82,7 +85,10 @@ impl<'s> Parser<'s> {
                 None => {
                     return Err(SyntaxError::new(
                         at,
-                        format!("expected the end of the line{after}, found {}", lex::found(self.bytes, at)),
+                        format!(
+                            "expected the end of the line{after}, found {}",
+                            lex::found(self.bytes, at)
+                        ),
                     ));
                 }
             }
@@ -211,7 +217,13 @@ impl<'s> Parser<'s> {
 
     /// The value at `at`, added to `parent` under `key` (or as an array's element): the
     /// offset past it.
-    fn value(&mut self, parent: NodeId, key: Option<&Segment<'s>>, at: usize, depth: usize) -> Result<usize, SyntaxError> {
+    fn value(
+        &mut self,
+        parent: NodeId,
+        key: Option<&Segment<'s>>,
+        at: usize,
+        depth: usize,
+    ) -> Result<usize, SyntaxError> {
         if depth > lex::MAX_DEPTH {
             return Err(lex::too_deep(at));
         }
@@ -241,32 +253,24 @@ impl<'s> Parser<'s> {
         }
     }
 
-    /// `{ key = value, ... }` on one line, its `{` at `at`: the offset past its `}`.
+    /// `{ key = value, ... }`, its `{` at `at`: the offset past its `}`. Since TOML 1.1 it
+    /// may span lines, hold comments and end with a comma.
     fn inline_table(&mut self, table: NodeId, at: usize, depth: usize) -> Result<usize, SyntaxError> {
-        let mut at = lex::skip_blanks(self.bytes, at + 1);
-        if self.bytes.get(at) == Some(&b'}') {
-            return Ok(at + 1);
-        }
+        let mut at = lex::skip_blank_lines(self.bytes, at + 1);
         loop {
+            if self.bytes.get(at) == Some(&b'}') {
+                return Ok(at + 1);
+            }
             at = self.key_value(table, at, depth + 1)?;
-            at = lex::skip_blanks(self.bytes, at);
+            at = lex::skip_blank_lines(self.bytes, at);
             match self.bytes.get(at) {
-                Some(b',') => {
-                    at = lex::skip_blanks(self.bytes, at + 1);
-                    if self.bytes.get(at) == Some(&b'}') {
-                        return Err(SyntaxError::new(
-                            at,
-                            "expected a key after `,`, found `}`: an inline table takes no comma after its last value",
-                        ));
-                    }
-                }
+                Some(b',') => at = lex::skip_blank_lines(self.bytes, at + 1),
                 Some(b'}') => return Ok(at + 1),
                 _ => {
                     return Err(SyntaxError::new(
                         at,
                         format!(
-                            "expected `,` or `}}` after a value of the inline table, found {} (an inline table \
-                             stays on one line; write a long one as a [table])",
+                            "expected `,` or `}}` after a value of the inline table, found {}",
                             lex::found(self.bytes, at)
                         ),
                     ));
@@ -342,7 +346,11 @@ impl<'s> Parser<'s> {
             Kind::Table(_) => "a table",
         };
         let first = node.key.min(node.at) as usize;
-        let line = self.bytes[..first.min(self.bytes.len())].iter().filter(|&&b| b == b'\n').count() + 1;
+        let line = self.bytes[..first.min(self.bytes.len())]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1;
         SyntaxError::new(
             at,
             format!(
