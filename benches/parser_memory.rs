@@ -1,5 +1,5 @@
-//! Memory and time of reading a scenario (issue 15, item 3: no input of n bytes may make the
-//! parser or validator take more than O(n log n) time or a few times n memory).
+//! Memory and time of reading a scenario: no input of n bytes may make the parser or
+//! validator take more than O(n log n) time or a few times n memory.
 //!
 //! Every input shape a hostile or careless file can take to make the TOML parser build the
 //! most per byte, each at two sizes (the largest the scan before the parser lets through,
@@ -33,6 +33,20 @@ unsafe impl GlobalAlloc for Counting {
     unsafe fn dealloc(&self, p: *mut u8, layout: Layout) {
         unsafe { System.dealloc(p, layout) };
         HELD.fetch_sub(layout.size(), Ordering::Relaxed);
+    }
+    /// A growing vector's reallocation counts its new size only once (the system allocator
+    /// moves large blocks by remapping pages, not by holding two copies).
+    unsafe fn realloc(&self, p: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let q = unsafe { System.realloc(p, layout, new_size) };
+        if !q.is_null() {
+            if new_size >= layout.size() {
+                let now = HELD.fetch_add(new_size - layout.size(), Ordering::Relaxed) + new_size - layout.size();
+                PEAK.fetch_max(now, Ordering::Relaxed);
+            } else {
+                HELD.fetch_sub(layout.size() - new_size, Ordering::Relaxed);
+            }
+        }
+        q
     }
 }
 
@@ -105,6 +119,12 @@ fn shapes() -> Vec<Shape> {
         ),
         shape("dotted keys", "", |i| format!("a.b{i}.c=1\n"), ""),
         shape("one long string", "name=\"", |_| "x".into(), "\"\n"),
+        shape(
+            "the reference with a long speed table",
+            &format!("{reference}speed_table_rpm = ["),
+            |i| format!("[{i},1],"),
+            "[0,1]]\n",
+        ),
         shape(
             "the reference, comments padded",
             reference,

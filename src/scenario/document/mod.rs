@@ -3,11 +3,12 @@
 //! Why our own parser: the `toml` crate splits the whole file into tokens and events and
 //! builds a tree of owned values with spans, 100-200 bytes per token at its peak; a text of
 //! n bytes must cost a few times n. Here a table, an entry (`key = value`) or an element of
-//! an array of tables is one [`Node`] of 24 bytes that stores offsets into the text, and an
+//! an array of tables is one [`Node`] of 20 bytes that stores offsets into the text, and an
 //! array of plain values (numbers, strings, arrays of them: a bearing matrix, a speed table)
 //! is one node however long it is: its values are read from the text when they are
 //! deserialized ([`de`]). Keys and strings are decoded when read, so nothing of the text is
-//! copied. `cargo bench --bench parser_memory` measures the peak.
+//! copied. `cargo bench --bench parser_memory` measures the peak: at most about 12 bytes
+//! per byte of text, for a text of nothing but short keys.
 //!
 //! The grammar is TOML 1.1 (<https://toml.io/en/v1.1.0>), all of it: [`lex`] has the tokens,
 //! [`parse`] the tables (headers, arrays of tables, dotted keys, inline tables) and the rules
@@ -67,9 +68,8 @@ pub struct Node {
     key: u32,
     /// The next node of the same table or array.
     next: u32,
-    /// A container's first and last child (children keep the order of the text).
+    /// A container's first child (children keep the order of the text).
     first: u32,
-    last: u32,
     pub kind: Kind,
 }
 

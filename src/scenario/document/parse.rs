@@ -4,16 +4,24 @@
 //! `[[name]]` appends to an array of tables.
 //!
 //! Every key is found through a hash map from (table, key), so a table of many keys or
-//! many headers costs linear time; the map is dropped when the parse ends.
+//! many headers costs linear time; the map is dropped when the parse ends. While the parse
+//! runs, a node's children are listed newest first (the last element of an array of tables
+//! is the one a later header enters); the lists are turned to the text's order at the end.
 
 use std::borrow::Cow;
 use std::collections::HashMap;
+use std::hash::{BuildHasher, BuildHasherDefault, Hasher, RandomState};
 
 use super::lex::{self, SyntaxError};
 use super::{Document, Kind, NONE, Node, NodeId, Origin};
 
 /// Parses a whole text.
 pub fn parse(text: &str) -> Result<Document<'_>, SyntaxError> {
+    parse_with(text, RandomState::new())
+}
+
+/// Parses a whole text, hashing keys with `seed`.
+fn parse_with<S: BuildHasher>(text: &str, seed: S) -> Result<Document<'_>, SyntaxError> {
     if text.len() >= NONE as usize {
         return Err(SyntaxError::new(
             0,
@@ -25,28 +33,63 @@ pub fn parse(text: &str) -> Result<Document<'_>, SyntaxError> {
         key: NONE,
         next: NONE,
         first: NONE,
-        last: NONE,
         kind: Kind::Table(Origin::Root),
     };
     let mut parser = Parser {
         text,
         bytes: text.as_bytes(),
         nodes: vec![root],
-        keys: HashMap::new(),
+        keys: HashMap::default(),
+        seed,
     };
     parser.lines()?;
-    Ok(Document {
-        text,
-        nodes: parser.nodes,
-    })
+    let Parser { mut nodes, .. } = parser;
+    in_text_order(&mut nodes);
+    Ok(Document { text, nodes })
 }
 
-struct Parser<'s> {
+/// Every node's children, listed newest first, put in the order of the text.
+fn in_text_order(nodes: &mut [Node]) {
+    for parent in 0..nodes.len() {
+        let (mut reversed, mut next) = (NONE, nodes[parent].first);
+        while next != NONE {
+            let after = nodes[next as usize].next;
+            nodes[next as usize].next = reversed;
+            reversed = next;
+            next = after;
+        }
+        nodes[parent].first = reversed;
+    }
+}
+
+/// The map's keys are hashes already: hashing them again would cost time for nothing.
+#[derive(Default)]
+struct Prehashed(u64);
+
+impl Hasher for Prehashed {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = self.0.rotate_left(8) ^ u64::from(b);
+        }
+    }
+    fn write_u64(&mut self, n: u64) {
+        self.0 = n;
+    }
+}
+
+struct Parser<'s, S> {
     text: &'s str,
     bytes: &'s [u8],
     nodes: Vec<Node>,
-    /// The child of a table under a decoded key.
-    keys: HashMap<(NodeId, Cow<'s, str>), NodeId>,
+    /// The hash of (table, decoded key) to that table and its child under the key: 16 bytes
+    /// an entry. A hit is checked against the text; another key of the same hash (a 64-bit
+    /// collision, never seen in practice) is found by walking the table's children.
+    keys: HashMap<u64, (NodeId, NodeId), BuildHasherDefault<Prehashed>>,
+    /// Seeds the hash afresh for every parse, so that no text can be made to collide.
+    seed: S,
 }
 
 /// One part of a dotted key: where it is and its decoded name.
@@ -55,7 +98,7 @@ struct Segment<'s> {
     name: Cow<'s, str>,
 }
 
-impl<'s> Parser<'s> {
+impl<'s, S: BuildHasher> Parser<'s, S> {
     /// The file line by line: a header, a `key = value`, or nothing, then a comment or not,
     /// then the line's end.
     fn lines(&mut self) -> Result<(), SyntaxError> {
@@ -126,7 +169,8 @@ impl<'s> Parser<'s> {
                         return Err(self.conflict(segment.at, &segments[..=depth], child, "a table to add a table to"));
                     }
                     Kind::Table(_) => child,
-                    Kind::ArrayOfTables => self.nodes[child as usize].last,
+                    // Children are newest first while parsing: the first is the last table.
+                    Kind::ArrayOfTables => self.nodes[child as usize].first,
                 },
             };
         }
@@ -308,7 +352,28 @@ impl<'s> Parser<'s> {
 
     /// The child of `table` named by `segment`.
     fn child(&self, table: NodeId, segment: &Segment<'s>) -> Option<NodeId> {
-        self.keys.get(&(table, segment.name.clone())).copied()
+        let named = |child: NodeId| {
+            let key = self.nodes[child as usize].key;
+            key != NONE && lex::key_value(self.text, key as usize) == segment.name
+        };
+        match self.keys.get(&self.hash(table, &segment.name)) {
+            None => None,
+            Some(&(parent, child)) if parent == table && named(child) => Some(child),
+            Some(_) => {
+                let mut next = self.nodes[table as usize].first;
+                while next != NONE {
+                    if named(next) {
+                        return Some(next);
+                    }
+                    next = self.nodes[next as usize].next;
+                }
+                None
+            }
+        }
+    }
+
+    fn hash(&self, table: NodeId, name: &str) -> u64 {
+        self.seed.hash_one((table, name))
     }
 
     /// A new node at `at`, the last child of `parent`, named by `key`.
@@ -317,20 +382,15 @@ impl<'s> Parser<'s> {
         self.nodes.push(Node {
             at: at as u32,
             key: key.map_or(NONE, |k| k.at as u32),
-            next: NONE,
+            next: self.nodes[parent as usize].first,
             first: NONE,
-            last: NONE,
             kind,
         });
-        let last = self.nodes[parent as usize].last;
-        if last == NONE {
-            self.nodes[parent as usize].first = id;
-        } else {
-            self.nodes[last as usize].next = id;
-        }
-        self.nodes[parent as usize].last = id;
+        self.nodes[parent as usize].first = id;
         if let Some(key) = key {
-            self.keys.insert((parent, key.name.clone()), id);
+            // A collision keeps the first entry: the other key is found by the walk.
+            let hash = self.hash(parent, &key.name);
+            self.keys.entry(hash).or_insert((parent, id));
         }
         id
     }
@@ -365,4 +425,41 @@ impl<'s> Parser<'s> {
 fn dotted_name(segments: &[Segment<'_>]) -> String {
     let parts: Vec<&str> = segments.iter().map(|s| s.name.as_ref()).collect();
     parts.join(".")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Hashes every key to 0: every lookup after the first key collides.
+    #[derive(Default)]
+    struct Constant;
+
+    impl Hasher for Constant {
+        fn finish(&self) -> u64 {
+            0
+        }
+        fn write(&mut self, _: &[u8]) {}
+    }
+
+    /// With every hash colliding the parser finds keys by walking the tables, and reads
+    /// (and refuses) exactly what it does with real hashes.
+    #[test]
+    fn colliding_hashes_change_nothing() {
+        let colliding = |text| parse_with(text, BuildHasherDefault::<Constant>::default());
+        let text = "a = 1\nb.c = 2\nb.d = 3\n[e]\nf = 4\n[[g]]\nh = 5\n[g.i]\nj = 6\n[[g]]\nh = 7\n[e.k]\n";
+        let (real, slow) = (parse(text).unwrap(), colliding(text).unwrap());
+        let root = real.root();
+        for path in [&["a"][..], &["b", "d"], &["e", "f"], &["e", "k"], &["g"]] {
+            let find = |d: &Document<'_>| path.iter().try_fold(root, |v, k| d.get(v, k)).map(|v| d.offset(v));
+            assert!(find(&real).is_some(), "{path:?}");
+            assert_eq!(find(&real), find(&slow), "{path:?}");
+        }
+        assert_eq!(real.elements(real.get(root, "g").unwrap()).count(), 2);
+        assert_eq!(slow.elements(slow.get(root, "g").unwrap()).count(), 2);
+        for bad in ["a = 1\nb = 2\na = 3\n", "[x]\n[y]\n[x]\n", "b.c = 1\nb.c = 2\n"] {
+            assert_eq!(parse(bad).err(), colliding(bad).err(), "{bad:?}");
+            assert!(colliding(bad).is_err(), "{bad:?}");
+        }
+    }
 }
