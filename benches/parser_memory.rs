@@ -68,7 +68,7 @@ struct Shape {
     name: &'static str,
     head: String,
     unit: fn(usize) -> String,
-    tail: &'static str,
+    tail: String,
 }
 
 impl Shape {
@@ -77,7 +77,7 @@ impl Shape {
         for i in 0..units {
             text.push_str(&(self.unit)(i));
         }
-        text.push_str(self.tail);
+        text.push_str(&self.tail);
         text
     }
 
@@ -99,12 +99,13 @@ impl Shape {
 
 fn shapes() -> Vec<Shape> {
     let reference = include_str!("../scenarios/bucket_wheel_excavator.toml");
-    let shape = |name, head: &str, unit, tail| Shape {
+    let shape = |name, head: &str, unit, tail: &str| Shape {
         name,
         head: head.to_string(),
         unit,
-        tail,
+        tail: tail.to_string(),
     };
+    let (before_runup, runup) = reference.split_at(reference.find("[runup]\n").expect("a [runup] section") + 8);
     vec![
         shape("short keys in one table", "", |i| format!("k{i}=1\n"), ""),
         shape("one array of small numbers", "a=[", |_| "1,".into(), "1]\n"),
@@ -119,12 +120,13 @@ fn shapes() -> Vec<Shape> {
         ),
         shape("dotted keys", "", |i| format!("a.b{i}.c=1\n"), ""),
         shape("one long string", "name=\"", |_| "x".into(), "\"\n"),
-        shape(
-            "the reference with a long speed table",
-            &format!("{reference}speed_table_rpm = ["),
-            |i| format!("[{i},1],"),
-            "[0,1]]\n",
-        ),
+        // A field that takes an array, so the values are read into the scenario.
+        Shape {
+            name: "a long speed table in the reference",
+            head: format!("{before_runup}speed_table_rpm = ["),
+            unit: |i| format!("[{i},1],"),
+            tail: format!("[0,1]]\n{runup}"),
+        },
         shape(
             "the reference, comments padded",
             reference,

@@ -1,7 +1,8 @@
 //! Scenario files: the TOML description of a transmission, parsed and validated.
 //!
-//! [`load_file`] reads, parses ([`schema`]) and validates ([`validate`]) a scenario and
-//! locates every problem in the file ([`locate`]). No physics lives here.
+//! [`load_file`] reads, parses ([`document`], into the types of [`schema`]) and validates
+//! ([`validate`]) a scenario and locates every problem in the file ([`locate`]). No physics
+//! lives here.
 
 pub mod document;
 pub mod error;
@@ -32,10 +33,8 @@ pub struct Source {
     pub text: String,
 }
 
-/// The largest scenario file read (1 MiB; the largest shipped one is 9 KB). The TOML parser
-/// holds about 50 bytes per byte of text while it parses (its tokens and events), so this
-/// bounds the memory of any load to some 60 MB; a larger file is refused before it is
-/// read whole.
+/// The largest scenario file read (1 MiB; the largest shipped one is 9 KB); a larger file is
+/// refused before it is read whole. Byte offsets in the parsed document fit 32 bits.
 pub const MAX_FILE_BYTES: usize = 1 << 20;
 
 /// An error report lists at most this many problems, then says how many more there are.

@@ -1,20 +1,18 @@
-//! What a scenario's text will cost the TOML parser, found before the parser sees it: how
-//! deep its arrays and inline tables nest, and how many tokens it holds.
+//! What a scenario's text will cost to read, found before the parser sees it: how deep its
+//! arrays and inline tables nest, and how many tokens it holds.
 //!
-//! Why: the `toml` crate splits the whole file into tokens and events before it builds its
-//! tables, and holds 100-200 bytes per token at its peak (`cargo bench --bench
-//! parser_memory`): 1 MiB of `1,` or of empty lines would take 100-170 MB. A scenario nests
-//! values at most two deep (a bearing matrix, a speed table) and holds a few thousand
-//! tokens (the reference about 3 000), but a hostile file can open a million brackets or
-//! write a million tokens. This scan costs one pass over the text and no memory, and
-//! refuses a file nested deeper than [`MAX_NESTING`] or holding more than [`MAX_TOKENS`]
-//! tokens at the bracket or token that goes too far, with its line and column: reading any
-//! accepted text then peaks at a few tens of megabytes, whatever it holds.
+//! Why: a scenario nests values at most two deep (a bearing matrix, a speed table) and holds
+//! a few thousand tokens (the reference about 3 000), but a hostile file can open a million
+//! brackets (a parser's recursion) or write a million tokens (each a value to read and
+//! check). This scan costs one pass over the text and no memory, and refuses a file nested
+//! deeper than [`MAX_NESTING`] or holding more than [`MAX_TOKENS`] tokens at the bracket or
+//! token that goes too far, with its line and column. The parser (`super::document`) holds
+//! at most about 12 bytes per byte of what passes (`cargo bench --bench parser_memory`).
 //!
 //! It knows just enough TOML to count: strings (basic, literal and their multi-line forms,
 //! with escapes) and comments are skipped, one token each. Table headers (`[stage]`,
 //! `[[stage]]`) open and close on their line, so they count as one or two levels while
-//! they are read. A token is what the parser's lexer makes one of: a run of spaces and tabs,
+//! they are read. A token is what a TOML lexer makes one of: a run of spaces and tabs,
 //! a line end, a comment, a string, one punctuation character (`[ ] { } = , .`), or a run of
 //! anything else (a bare key, a number, a date). A text that the scan misreads is still
 //! parsed (and refused, if it is not TOML) by the parser: the scan only ever refuses size.
@@ -24,7 +22,7 @@
 pub const MAX_NESTING: usize = 16;
 
 /// The most tokens a scenario may hold: 40 times the reference's, room for a speed table of
-/// 20 000 points, and at most about 26 MB of parser memory at 200 bytes per token.
+/// 20 000 points.
 pub const MAX_TOKENS: usize = 131_072;
 
 /// What makes a text too costly to parse, at the byte offset where it starts.

@@ -266,6 +266,11 @@ fn digits_with_underscores(s: &[u8], digit: impl Fn(u8) -> bool) -> bool {
 
 /// The value of a well-formed integer token (decimal with sign, or 0x, 0o, 0b), if it fits.
 pub fn integer_value(token: &[u8]) -> Option<i64> {
+    let text = std::str::from_utf8(token).ok()?;
+    if !text.contains('_') && !text.starts_with("0x") && !text.starts_with("0o") && !text.starts_with("0b") {
+        // The common case, without a copy.
+        return text.parse().ok();
+    }
     let clean: String = token.iter().filter(|&&b| b != b'_').map(|&b| char::from(b)).collect();
     let (radix, digits) = match clean.get(..2) {
         Some("0x") => (16, &clean[2..]),
@@ -279,6 +284,13 @@ pub fn integer_value(token: &[u8]) -> Option<i64> {
 /// The value of a well-formed float token (a value beyond f64 is infinite, as in IEEE 754
 /// rounding; validation then refuses it).
 pub fn float_value(token: &[u8]) -> f64 {
+    if let Some(x) = std::str::from_utf8(token)
+        .ok()
+        .filter(|t| !t.contains('_') && !t.ends_with("nan") && !t.ends_with("inf"))
+        .and_then(|t| t.parse().ok())
+    {
+        return x;
+    }
     let clean: String = token.iter().filter(|&&b| b != b'_').map(|&b| char::from(b)).collect();
     match clean.trim_start_matches('+') {
         "inf" => f64::INFINITY,
