@@ -230,3 +230,67 @@ fn never_panics_on_mangled_input() {
         let _ = scenario::load_str(Path::new("bad.toml"), truncated);
     }
 }
+
+/// What serde asks of a value that TOML writes well but the scenario cannot take: an array
+/// longer than its fixed length, a date for a number, a table for a name; each at the value.
+#[test]
+fn well_formed_values_of_the_wrong_shape() {
+    let line = line_of(REFERENCE, "operating_rpm = [950.0, 1000.0]");
+    let text = edited(
+        REFERENCE,
+        "operating_rpm = [950.0, 1000.0]",
+        "operating_rpm = [950.0, 1000.0, 1050.0]",
+    );
+    assert_eq!(
+        reject(&text),
+        format!(
+            "bad.toml:{line}:17: field `runup.operating_rpm`: invalid length 3, expected fewer elements in the array"
+        )
+    );
+    let text = edited(REFERENCE, "operating_rpm = [950.0, 1000.0]", "operating_rpm = [950.0]");
+    assert_eq!(
+        reject(&text),
+        format!("bad.toml:{line}:17: field `runup.operating_rpm`: invalid length 1, expected an array of length 2")
+    );
+    let text = edited(REFERENCE, "from_rpm = 300.0", "from_rpm = 1979-05-27");
+    let line = line_of(REFERENCE, "from_rpm = 300.0");
+    assert_eq!(
+        reject(&text),
+        format!("bad.toml:{line}:12: field `runup.from_rpm`: invalid type: date or time, expected f64")
+    );
+    let line = line_of(LIN_PARKER, "name = ");
+    let text = edited(LIN_PARKER, "name = ", "name = { first = 1 }\nold_name = ");
+    assert_eq!(
+        reject(&text).lines().next().unwrap(),
+        format!("bad.toml:{line}:8: field `name`: invalid type: map, expected a string")
+    );
+}
+
+/// TOML 1.1: an inline table may span lines, hold comments and end with a comma; the
+/// scenario reads the same as with the section it replaces.
+#[test]
+fn inline_tables_over_lines_are_toml() {
+    let section = "[stage.sun.bearing]\nu_n_per_m = 1e8\nv_n_per_m = 1e8\nrho_z_n_per_m = 0.0\n";
+    let inline = "bearing = {\n  # to the housing\n  u_n_per_m = 1e8,\n  v_n_per_m = 1e8,\n  rho_z_n_per_m = 0.0,\n}\n";
+    let text = edited(LIN_PARKER, section, inline);
+    let read = |t: &str| match scenario::load_str(Path::new("x.toml"), t.to_string()) {
+        Ok(loaded) => format!("{:?}", loaded.scenario),
+        Err(e) => panic!("{e}\n{t}"),
+    };
+    assert_eq!(read(&text), read(LIN_PARKER));
+    // The section after the inline table cannot add to it.
+    let text = edited(
+        LIN_PARKER,
+        "[stage.sun.bearing]\n",
+        "bearing = { u_n_per_m = 1e8 }\n[stage.sun.bearing]\n",
+    );
+    let line = line_of(&text, "[stage.sun.bearing]");
+    assert_eq!(
+        reject(&text),
+        format!(
+            "bad.toml:{line}:1: `stage.sun.bearing` is already an inline table (line {}): expected its keys inside its \
+             braces: an inline table is closed where it is written",
+            line - 1
+        )
+    );
+}

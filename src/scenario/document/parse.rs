@@ -405,6 +405,10 @@ impl<'s, S: BuildHasher> Parser<'s, S> {
             Kind::Table(Origin::Dotted) => "a table made by dotted keys",
             Kind::Table(_) => "a table",
         };
+        let expected = match node.kind {
+            Kind::Table(Origin::Inline) => "its keys inside its braces: an inline table is closed where it is written",
+            _ => expected,
+        };
         let first = node.key.min(node.at) as usize;
         let line = self.bytes[..first.min(self.bytes.len())]
             .iter()
