@@ -4,7 +4,7 @@
 //! where the `toml` crate's parser refuses it; the comparison counts it as refused.)
 //!
 //! Run from the project root, seeded by the shipped scenarios:
-//! `cargo +nightly fuzz run toml_document fuzz/corpus-toml scenarios -- -dict=fuzz/scenario.dict`.
+//! `cargo +nightly fuzz run -s none toml_document fuzz/corpus-toml scenarios -- -dict=fuzz/scenario.dict`.
 #![no_main]
 
 use geardyn::scenario::document::{Document, Shape, Value, lex};
