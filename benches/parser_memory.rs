@@ -7,7 +7,7 @@
 //! by `scenario::load_str` as the program does (size check, character and nesting scans,
 //! parse, validation, the error report). A counting allocator measures the peak of the
 //! bytes allocated during the call beyond the text itself; the table prints it per input
-//! byte, with the time per input byte. Run: `cargo bench --bench parser_memory`.
+//! byte, with the time per input byte (the fastest of five reads). Run: `cargo bench --bench parser_memory`.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::Path;
@@ -160,8 +160,15 @@ fn main() {
                     format!("refused: {cut}")
                 }
             };
-            let elapsed = start.elapsed();
+            let mut elapsed = start.elapsed();
             let extra = PEAK.load(Ordering::Relaxed).saturating_sub(base);
+            // The time: the fastest of five reads (the first pays for cold caches and pages).
+            for _ in 0..4 {
+                let text = shape.largest(LIMIT, accepted);
+                let start = Instant::now();
+                let _ = geardyn::scenario::load_str(Path::new("hostile.toml"), text);
+                elapsed = elapsed.min(start.elapsed());
+            }
             let ratio = extra as f64 / n as f64;
             worst_ratio = worst_ratio.max(ratio);
             worst_bytes = worst_bytes.max(extra);

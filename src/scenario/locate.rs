@@ -116,6 +116,8 @@ pub fn path_in(document: &Document<'_>, offset: usize) -> FieldPath {
     let mut path = FieldPath::root();
     let mut current = document.root();
     loop {
+        // The entry (a table's child, or an array's element and its index) that starts last
+        // at or before the offset; its path is made only for it.
         let next = match document.shape(current) {
             Shape::Table(id) => document
                 .children(id)
@@ -124,21 +126,24 @@ pub fn path_in(document: &Document<'_>, offset: usize) -> FieldPath {
                         Shape::Table(_) => document.node(child).at as usize,
                         _ => document.key_offset(child).unwrap_or(document.node(child).at as usize),
                     };
-                    let key = document.key(child).unwrap_or_default();
-                    (path.key(&key), document.value(child), start)
+                    (Err(child), document.value(child), start)
                 })
                 .filter(|entry| entry.2 <= offset)
                 .max_by_key(|entry| entry.2),
             Shape::NodeArray(_) | Shape::TextArray(_) => document
                 .elements(current)
                 .enumerate()
-                .map(|(i, value)| (path.index(i), value, document.offset(value)))
+                .map(|(i, value)| (Ok(i), value, document.offset(value)))
                 .filter(|entry| entry.2 <= offset)
                 .max_by_key(|entry| entry.2),
             Shape::Scalar { .. } => None,
         };
-        let Some((next_path, value, entry_start)) = next else {
+        let Some((entry, value, entry_start)) = next else {
             return path;
+        };
+        let next_path = match entry {
+            Ok(index) => path.index(index),
+            Err(child) => path.key(&document.key(child).unwrap_or_default()),
         };
         if matches!(document.shape(value), Shape::Scalar { .. }) {
             // A scalar: the field itself if the offset is on its line, else its table.
