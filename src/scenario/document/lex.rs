@@ -494,11 +494,7 @@ fn escape_end(text: &[u8], at: usize, multi_line: bool) -> Result<usize, SyntaxE
     match text.get(at + 1) {
         Some(b'b' | b't' | b'n' | b'f' | b'r' | b'e' | b'"' | b'\\') => Ok(at + 2),
         Some(&u @ (b'x' | b'u' | b'U')) => {
-            let len = match u {
-                b'x' => 2,
-                b'u' => 4,
-                _ => 8,
-            };
+            let len = hex_digits(u);
             let hex = text
                 .get(at + 2..at + 2 + len)
                 .filter(|h| h.iter().all(u8::is_ascii_hexdigit));
@@ -522,6 +518,15 @@ fn escape_end(text: &[u8], at: usize, multi_line: bool) -> Result<usize, SyntaxE
             }
         }
         _ => bad(unknown_escape(text, at)),
+    }
+}
+
+/// How many hexadecimal digits follow `\x` (2, TOML 1.1), `\u` (4) or `\U` (8).
+fn hex_digits(letter: u8) -> usize {
+    match letter {
+        b'x' => 2,
+        b'u' => 4,
+        _ => 8,
     }
 }
 
@@ -589,11 +594,7 @@ pub fn string_value(text: &str, at: usize) -> Cow<'_, str> {
             Some(b'"') => (Some('"'), 2),
             Some(b'\\') => (Some('\\'), 2),
             Some(u @ (b'x' | b'u' | b'U')) => {
-                let len = match u {
-                    b'x' => 2,
-                    b'u' => 4,
-                    _ => 8,
-                };
+                let len = hex_digits(u);
                 let code = content
                     .get(at + 2..at + 2 + len)
                     .and_then(|h| u32::from_str_radix(h, 16).ok());
