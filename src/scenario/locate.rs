@@ -20,13 +20,23 @@ pub struct Locator<'s> {
 }
 
 impl<'s> Locator<'s> {
+    /// Parses `source` to locate paths in it.
     pub fn new(source: &'s str) -> Self {
+        Self::from_parse(source, Document::parse(source).ok())
+    }
+
+    /// Locates paths in `source` through `document`, its parse.
+    pub fn with_document(source: &'s str, document: Document<'s>) -> Self {
+        Self::from_parse(source, Some(document))
+    }
+
+    fn from_parse(source: &'s str, document: Option<Document<'s>>) -> Self {
         let line_starts = std::iter::once(0)
             .chain(source.match_indices('\n').map(|(i, _)| i + 1))
             .collect();
         Self {
             source,
-            document: Document::parse(source).ok(),
+            document,
             line_starts,
         }
     }
@@ -62,12 +72,6 @@ impl<'s> Locator<'s> {
     }
 }
 
-/// The byte offset of the deepest present prefix of `path` (parses `source`; use a
-/// [`Locator`] for more than one path).
-pub fn offset_of(source: &str, path: &FieldPath) -> Option<usize> {
-    Locator::new(source).offset_of(path)
-}
-
 /// 1-based line and column of byte `offset` in `source`.
 pub fn line_column(source: &str, offset: usize) -> Location {
     // Only the text before the offset, nothing allocated: a hostile file may hold a
@@ -97,21 +101,10 @@ fn location(source: &str, line: usize, mut line_start: usize, offset: usize) -> 
     Location { line, column }
 }
 
-/// Location of a field path in `source`, if the source is TOML at all (parses `source`;
-/// use a [`Locator`] for more than one path).
-pub fn locate(source: &str, path: &FieldPath) -> Option<Location> {
-    Locator::new(source).locate(path)
-}
-
-/// The path of the field at byte `offset`: names the field a type error, an unknown key
-/// or a missing key sits in. A table's entries are searched for the last one that starts at
-/// or before `offset` (a table starts at its header, an entry at its key), level by level.
-pub fn path_at(source: &str, offset: usize) -> Option<FieldPath> {
-    let document = Document::parse(source).ok()?;
-    Some(path_in(&document, offset))
-}
-
-/// [`path_at`] in a parsed document.
+/// The path of the field at byte `offset` of `document`: names the field a type error, an
+/// unknown key or a missing key sits in. A table's entries are searched for the last one
+/// that starts at or before `offset` (a table starts at its header, an entry at its key),
+/// level by level.
 pub fn path_in(document: &Document<'_>, offset: usize) -> FieldPath {
     let mut path = FieldPath::root();
     let mut current = document.root();

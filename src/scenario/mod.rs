@@ -43,27 +43,36 @@ pub const MAX_REPORTED: usize = 20;
 impl Source {
     /// Locates problems in this source (the text is parsed once for all of them).
     pub fn locate(&self, problems: Vec<Problem>) -> Vec<Located> {
-        let locator = locate::Locator::new(&self.text);
-        problems
-            .into_iter()
-            .map(|problem| {
-                let location = locator.locate(&problem.path);
-                Located { problem, location }
-            })
-            .collect()
+        locate_in(&locate::Locator::new(&self.text), problems)
     }
 
     /// The error that rejects this scenario for `problems`: the first [`MAX_REPORTED`]
     /// located, the rest counted.
-    pub fn invalid(&self, mut problems: Vec<Problem>) -> ScenarioError {
+    pub fn invalid(&self, problems: Vec<Problem>) -> ScenarioError {
+        self.invalid_in(&locate::Locator::new(&self.text), problems)
+    }
+
+    /// [`Source::invalid`], located by `locator` (a parse of this source's text).
+    fn invalid_in(&self, locator: &locate::Locator<'_>, mut problems: Vec<Problem>) -> ScenarioError {
         let omitted = problems.len().saturating_sub(MAX_REPORTED);
         problems.truncate(MAX_REPORTED);
         ScenarioError::Invalid {
             file: self.file.clone(),
-            problems: self.locate(problems),
+            problems: locate_in(locator, problems),
             omitted,
         }
     }
+}
+
+/// `problems`, each with its place from `locator`.
+fn locate_in(locator: &locate::Locator<'_>, problems: Vec<Problem>) -> Vec<Located> {
+    problems
+        .into_iter()
+        .map(|problem| {
+            let location = locator.locate(&problem.path);
+            Located { problem, location }
+        })
+        .collect()
 }
 
 /// A parsed, validated scenario with its source and warnings.
@@ -171,9 +180,10 @@ fn forbidden_character(text: &str) -> Option<(usize, char)> {
     None
 }
 
-/// The scenario in `source`'s text, or the first syntax or type error, located and with
-/// the field it sits in.
-fn parse(source: &Source) -> Result<Scenario, ScenarioError> {
+/// The scenario in `source`'s text and the document it was read from (kept to locate
+/// validation's problems), or the first syntax or type error, located and with the field it
+/// sits in.
+fn parse(source: &Source) -> Result<(Scenario, document::Document<'_>), ScenarioError> {
     let located = |at: usize, field: Option<FieldPath>, message: String| ScenarioError::Syntax {
         file: source.file.clone(),
         location: Some(locate::line_column(&source.text, at)),
@@ -181,10 +191,13 @@ fn parse(source: &Source) -> Result<Scenario, ScenarioError> {
         message,
     };
     let doc = document::Document::parse(&source.text).map_err(|e| located(e.at, None, e.message))?;
-    document::de::from_document(&doc).map_err(|e| {
-        let at = e.at.unwrap_or(0);
-        located(at, Some(locate::path_in(&doc, at)), e.message)
-    })
+    match document::de::from_document(&doc) {
+        Ok(scenario) => Ok((scenario, doc)),
+        Err(e) => {
+            let at = e.at.unwrap_or(0);
+            Err(located(at, Some(locate::path_in(&doc, at)), e.message))
+        }
+    }
 }
 
 /// The embedded reference scenario.
@@ -239,12 +252,15 @@ pub fn load_str(file: &Path, text: String) -> Result<Loaded, ScenarioError> {
             message,
         });
     }
-    let scenario = parse(&source)?;
+    let (scenario, doc) = parse(&source)?;
     let findings = validate::validate(&scenario);
+    // The parsed document locates the problems: the text is not parsed again.
+    let locator = locate::Locator::with_document(&source.text, doc);
     if !findings.errors.is_empty() {
-        return Err(source.invalid(findings.errors));
+        return Err(source.invalid_in(&locator, findings.errors));
     }
-    let warnings = source.locate(findings.warnings);
+    let warnings = locate_in(&locator, findings.warnings);
+    drop(locator);
     Ok(Loaded {
         scenario,
         source,
