@@ -342,12 +342,19 @@ impl<'s, S: BuildHasher> Parser<'s, S> {
     fn in_array(&self, mut error: SyntaxError, at: usize) -> SyntaxError {
         const OPENED: &str = " (in the array opened at line";
         if !error.message.contains(OPENED) {
-            let line_start = self.bytes[..at].iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
-            let line = self.bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
-            let column = self.text[line_start..at].chars().count() + 1;
+            let (line, column) = self.line_column(at);
             error.message.push_str(&format!("{OPENED} {line}, column {column})"));
         }
         error
+    }
+
+    /// The 1-based line and column (in characters) of byte `at`, for a message that points
+    /// elsewhere than where it is reported.
+    fn line_column(&self, at: usize) -> (usize, usize) {
+        let at = at.min(self.bytes.len());
+        let line_start = self.bytes[..at].iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+        let line = self.bytes[..line_start].iter().filter(|&&b| b == b'\n').count() + 1;
+        (line, self.text[line_start..at].chars().count() + 1)
     }
 
     /// The child of `table` named by `segment`.
@@ -410,11 +417,7 @@ impl<'s, S: BuildHasher> Parser<'s, S> {
             _ => expected,
         };
         let first = node.key.min(node.at) as usize;
-        let line = self.bytes[..first.min(self.bytes.len())]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count()
-            + 1;
+        let (line, _) = self.line_column(first);
         SyntaxError::new(
             at,
             format!(
